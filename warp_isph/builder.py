@@ -1,0 +1,152 @@
+"""``ModelBuilder``: particle lattice of a rectangular tank and its liquid."""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Callable
+
+import numpy as np
+import warp as wp
+
+from .errors import CaseError
+from .model import Model, Tank
+from .sph import lattice_kernel_sum
+
+log = logging.getLogger(__name__)
+
+SurfaceFn = Callable[[np.ndarray], np.ndarray]
+
+
+def _axis_cells(length: float, dx: float) -> np.ndarray:
+    """Cell centres of a lattice of spacing dx centred in [-L/2, L/2]."""
+    n = int(math.floor(length / dx + 1e-9))
+    start = -0.5 * n * dx + 0.5 * dx
+    return start + dx * np.arange(n)
+
+
+class ModelBuilder:
+    """Builds a :class:`Model`: a tank of wall particles and the liquid in it.
+
+    Args:
+        tank: the tank (size, plane, reference point).
+        spacing: particle spacing l0 [m].
+        rest_density: rho0 [kg/m^3].
+        viscosity: kinematic viscosity nu [m^2/s].
+        gravity: |g| [m/s^2], acting along -z of the upright tank.
+        h_factor: smoothing length h = h_factor * spacing.
+        kernel: ``"cubic"`` or ``"wendland"``.
+    """
+
+    def __init__(self, tank: Tank, spacing: float, *, rest_density: float = 1000.0,
+                 viscosity: float = 0.0, gravity: float = 9.81, h_factor: float = 1.3,
+                 kernel: str = "cubic"):
+        if tank.dim not in (2, 3):
+            raise CaseError("tank.size must have 2 (L, H) or 3 (Lx, Ly, H) entries")
+        if spacing <= 0.0:
+            raise CaseError(f"numerics.spacing must be > 0 (got {spacing})")
+        self.tank = tank
+        self.dx = float(spacing)
+        self.rho0 = float(rest_density)
+        self.nu = float(viscosity)
+        self.g = float(gravity)
+        self.h = h_factor * self.dx
+        self.kernel = kernel
+        self.layers = int(math.ceil(2.0 * self.h / self.dx - 0.5 - 1e-9))
+        self._fluid: list[np.ndarray] = []
+        self.still_level = 0.0
+
+    # -- geometry -----------------------------------------------------------
+    def _embed(self, horiz: np.ndarray, z: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(z), 3))
+        for c, ax in enumerate(self.tank.horizontal_axes()):
+            out[:, ax] = horiz[:, c]
+        out[:, 2] = z
+        return out
+
+    def _horizontal_lattice(self, extra_layers: int = 0) -> list[np.ndarray]:
+        axes = []
+        for length in self.tank.size[:-1]:
+            cells = _axis_cells(length, self.dx)
+            if extra_layers:
+                k = np.arange(1, extra_layers + 1) - 0.5
+                cells = np.concatenate([-0.5 * length - k[::-1] * self.dx, cells, 0.5 * length + k * self.dx])
+            axes.append(cells)
+        return axes
+
+    def fill(self, height: float, length: float | None = None, surface: SurfaceFn | None = None) -> "ModelBuilder":
+        """Fill with liquid up to ``height`` + surface(horizontal position) [m].
+
+        length: extent of the liquid from the x = -L/2 wall along the first
+        horizontal axis (a dam-break column); None fills the whole floor.
+        surface: initial free-surface elevation eta(p) for horizontal
+        positions p of shape (n, dim - 1), tank frame; None = flat.
+        """
+        L0 = float(self.tank.size[0])
+        if not 0.0 < height <= self.tank.height:
+            raise CaseError(f"fluid.fill_height = {height} m must be in (0, {self.tank.height}] (the tank height)")
+        axes = self._horizontal_lattice()
+        grids = np.meshgrid(*axes, indexing="ij")
+        horiz = np.stack([g.ravel() for g in grids], axis=1)
+        if length is not None:
+            if not 0.0 < length <= L0:
+                raise CaseError(f"fluid.fill_length = {length} m must be in (0, {L0}] (the tank length)")
+            horiz = horiz[horiz[:, 0] < -0.5 * L0 + length]
+        top = np.full(len(horiz), float(height))
+        if surface is not None:
+            top = top + surface(horiz)
+        if np.any(top > self.tank.height):
+            raise CaseError("the initial free surface rises above the tank roof")
+        nz = int(math.ceil(self.tank.height / self.dx)) + 1
+        zc = (np.arange(nz) + 0.5) * self.dx
+        keep = zc[None, :] < top[:, None]
+        hi, zi = np.nonzero(keep)
+        self._fluid.append(self._embed(horiz[hi], zc[zi]))
+        self.still_level = float(height)
+        return self
+
+    def _full_tank(self) -> np.ndarray:
+        """The fluid lattice of a completely filled tank (for the walls' rest density)."""
+        axes = self._horizontal_lattice()
+        nz = int(math.floor(self.tank.height / self.dx + 1e-9))
+        grids = np.meshgrid(*axes, (np.arange(nz) + 0.5) * self.dx, indexing="ij")
+        pts = np.stack([g.ravel() for g in grids], axis=1)
+        return self._embed(pts[:, :-1], pts[:, -1])
+
+    def _walls(self) -> np.ndarray:
+        nl = self.layers
+        H = self.tank.height
+        axes = self._horizontal_lattice(extra_layers=nl)
+        nz = int(math.floor(H / self.dx + 1e-9))
+        z_in = (np.arange(nz) + 0.5) * self.dx
+        k = np.arange(1, nl + 1) - 0.5
+        z_parts = [-k[::-1] * self.dx, z_in]
+        if self.tank.closed:
+            z_parts.append(H + k * self.dx)
+        z_all = np.concatenate(z_parts)
+        grids = np.meshgrid(*axes, z_all, indexing="ij")
+        pts = np.stack([g.ravel() for g in grids], axis=1)
+        inside = (pts[:, -1] > 0.0) & (pts[:, -1] < H)
+        for c, length in enumerate(self.tank.size[:-1]):
+            inside &= np.abs(pts[:, c]) < 0.5 * length
+        pts = pts[~inside]
+        return self._embed(pts[:, :-1], pts[:, -1])
+
+    def finalize(self, device=None) -> Model:
+        """Make the :class:`Model` on ``device`` (default: Warp's default device)."""
+        if not self._fluid:
+            raise CaseError("the tank holds no liquid: call fill() first")
+        fluid = np.concatenate(self._fluid)
+        walls = self._walls()
+        dim = self.tank.dim
+        mass = self.rho0 * self.dx**dim
+        rho_ref = mass * lattice_kernel_sum(self.kernel, dim, self.h, self.dx)
+        dev = wp.get_device(device)
+        info = {"wall_layers": self.layers, "h": self.h, "lattice_density_ratio": rho_ref / self.rho0}
+        log.info("model: %d fluid + %d wall particles, dx = %g m, h = %g m", len(fluid), len(walls), self.dx, self.h)
+        return Model(tank=self.tank, spacing=self.dx, h=self.h, rest_density=self.rho0, viscosity=self.nu,
+                     gravity=self.g, particle_mass=mass, rho_ref=rho_ref, n_fluid=len(fluid),
+                     n_wall=len(walls), wall_layers=self.layers,
+                     initial_x=np.concatenate([fluid, walls]), full_tank_x=self._full_tank(),
+                     still_water_level=self.still_level,
+                     device=dev, info=info)

@@ -1,0 +1,107 @@
+"""Solver options (``SolverConfig``), SI units throughout."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from .errors import CaseError
+from .sph import KERNELS
+
+FREE_SURFACE_CRITERIA = ("density", "divergence")
+PPE_SOURCES = ("density", "divergence", "mixed")
+
+
+@dataclass(kw_only=True)
+class SolverConfig:
+    """Numerical options of :class:`warp_isph.SolverISPH`.
+
+    Attributes:
+        kernel: ``"cubic"`` (eq. 15 of the seed) or ``"wendland"`` (C2).
+        ppe_source: right-hand side of the PPE. ``"density"``: the seed's
+            density-invariant source, eq. (10); ``"divergence"``: the
+            divergence-free source -rho div u* / dt (Cummins & Rudman 1999);
+            ``"mixed"``: divergence-free plus ``density_relaxation`` times the
+            density-invariant source in rows with full support (Hu & Adams
+            2007; Asai et al. 2012), which keeps the volume from drifting.
+        density_relaxation: weight of the density term in ``"mixed"`` [-].
+        free_surface: ``"density"`` (the seed: rho*/rho0 < threshold) or
+            ``"divergence"`` (div r / dim < threshold, Lee et al. 2008).
+        free_surface_threshold: threshold of that criterion [-] (None: for
+            "density", halfway between the top and second layer's values on a
+            flat lattice surface, 0.877 for the cubic spline at h = 1.3 dx in
+            2D; the seed's rho*/rho0 < beta).
+        wall_threshold: a wall particle whose rho*/rho_rest falls below this
+            (the liquid has left part of its support) gets p = 0 [-].
+        surface_correction: free-surface particles take their pressure
+            gradient in kernel-gradient-corrected form (see
+            :func:`warp_isph.kernels.step.correct`); False keeps (17) for all.
+        surface_pressure: p = 0 holds on the free surface half a spacing
+            outside the top particles; the particles whose support the surface
+            cuts (two layers) take the pressure of their depth as Dirichlet
+            value (see :func:`warp_isph.kernels.step.surface_pressure`).
+            False: the seed's p = 0 at the free-surface particles themselves.
+        second_layer_threshold: rho*/rho_rest below which a particle next to
+            a free-surface particle is in the second surface layer (None:
+            halfway between its flat-lattice value and 1).
+        ppe_tolerance: CG relative residual ||b - A p|| / ||b|| [-].
+        ppe_max_iterations: CG iteration limit; reaching it counts as a failure.
+        cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max.
+        viscous_dt_factor: alpha of eq. (26), dt <= alpha l0^2 / nu.
+        force_dt_factor: dt <= factor * sqrt(h / |f|_max) (body-force limit).
+        dt_max: upper bound of the adaptive time step [s].
+        neighbour_skin: extra list radius beyond 2h, in particle spacings; one
+            list built at the start of a step serves the predicted positions.
+        max_neighbours: width of the neighbour list (0 = from the lattice).
+        reductions: chunks of the deterministic reductions (0 = 1 on the CPU,
+            1024 on CUDA).
+    """
+
+    kernel: str = "cubic"
+    ppe_source: str = "mixed"
+    density_relaxation: float = 0.05
+    free_surface: str = "density"
+    free_surface_threshold: float | None = None
+    wall_threshold: float = 0.95
+    surface_correction: bool = False
+    surface_pressure: bool = True
+    second_layer_threshold: float | None = None
+    surface_depth_scale: float = 1.0
+    ppe_tolerance: float = 1.0e-6
+    ppe_max_iterations: int = 2000
+    cfl: float = 0.1
+    viscous_dt_factor: float = 0.1
+    force_dt_factor: float = 0.25
+    dt_max: float = 1.0e-2
+    neighbour_skin: float = 0.3
+    max_neighbours: int = 0
+    reductions: int = 0
+
+    def __post_init__(self):
+        if self.kernel not in KERNELS:
+            raise CaseError(f"kernel = {self.kernel!r} is not known; allowed: {', '.join(KERNELS)}")
+        if self.ppe_source not in PPE_SOURCES:
+            raise CaseError(f"ppe_source = {self.ppe_source!r} is not known; allowed: {', '.join(PPE_SOURCES)}")
+        if not 0.0 <= self.density_relaxation <= 1.0:
+            raise CaseError(f"density_relaxation must be in [0, 1] (got {self.density_relaxation})")
+        if self.free_surface not in FREE_SURFACE_CRITERIA:
+            raise CaseError(f"free_surface = {self.free_surface!r} is not known; "
+                            f"allowed: {', '.join(FREE_SURFACE_CRITERIA)}")
+        positive = ("ppe_tolerance", "cfl", "viscous_dt_factor", "force_dt_factor", "dt_max")
+        for name in positive:
+            if not getattr(self, name) > 0.0:
+                raise CaseError(f"{name} must be > 0 (got {getattr(self, name)})")
+        if self.free_surface == "divergence" and self.free_surface_threshold is None:
+            self.free_surface_threshold = 0.75
+        for name in ("free_surface_threshold", "second_layer_threshold"):
+            val = getattr(self, name)
+            if val is not None and not 0.0 < val < 1.5:
+                raise CaseError(f"{name} must be in (0, 1.5) (got {val})")
+        if self.ppe_max_iterations < 1:
+            raise CaseError("ppe_max_iterations must be >= 1")
+        if self.neighbour_skin < 0.0:
+            raise CaseError("neighbour_skin must be >= 0")
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls))

@@ -1,0 +1,13 @@
+"""Exceptions that carry a message meant for the user (the CLI prints it on one line)."""
+
+
+class WarpISPHError(Exception):
+    """Base class of the errors warp_isph raises on purpose."""
+
+
+class CaseError(WarpISPHError, ValueError):
+    """A case file or an override is invalid (CLI exit code 2)."""
+
+
+class SimulationError(WarpISPHError, RuntimeError):
+    """A run could not go on (blow-up, divergence, lost particles; CLI exit code 1)."""

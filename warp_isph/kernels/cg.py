@@ -1,0 +1,179 @@
+"""Jacobi-preconditioned conjugate gradients over the fixed-width PPE matrix.
+
+The matrix is stored as ``diag[i]`` and ``offd[i, k]`` aligned with the
+neighbour list ``nbr_index[i, k]``. Scalars live on the device in ``sc``
+(float64) and ``flags`` (int32) so an iteration needs no host copy:
+
+sc:    0 rz, 1 alpha, 2 beta, 3 rr, 4 bb, 5 tol^2
+flags: 0 done, 1 iterations, 2 max iterations, 3 loop condition (1 = go on),
+       4 iterations summed over solves, 5 largest iteration count, 6 failures,
+       7 solves
+"""
+
+import warp as wp
+
+RZ = wp.constant(0)
+ALPHA = wp.constant(1)
+BETA = wp.constant(2)
+RR = wp.constant(3)
+BB = wp.constant(4)
+TOL2 = wp.constant(5)
+
+DONE = wp.constant(0)
+ITER = wp.constant(1)
+MAXIT = wp.constant(2)
+COND = wp.constant(3)
+ITER_SUM = wp.constant(4)
+ITER_MAX = wp.constant(5)
+FAILURES = wp.constant(6)
+SOLVES = wp.constant(7)
+
+
+@wp.func
+def row_product(
+    i: int,
+    diag: wp.array(dtype=wp.float64),
+    offd: wp.array2d(dtype=wp.float64),
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    p: wp.array(dtype=wp.float64),
+) -> wp.float64:
+    s = diag[i] * p[i]
+    for k in range(nbr_count[i]):
+        s += offd[i, k] * p[nbr_index[i, k]]
+    return s
+
+
+@wp.kernel
+def cg_init(
+    diag: wp.array(dtype=wp.float64),
+    offd: wp.array2d(dtype=wp.float64),
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    b: wp.array(dtype=wp.float64),
+    x: wp.array(dtype=wp.float64),
+    r: wp.array(dtype=wp.float64),
+    z: wp.array(dtype=wp.float64),
+    p: wp.array(dtype=wp.float64),
+    prod: wp.array2d(dtype=wp.float64),
+):
+    """r = b - A x0, z = D^-1 r, p = z; per-row r.z, r.r, b.b."""
+    i = wp.tid()
+    ri = b[i] - row_product(i, diag, offd, nbr_count, nbr_index, x)
+    zi = ri / diag[i]
+    r[i] = ri
+    z[i] = zi
+    p[i] = zi
+    prod[i, 0] = ri * zi
+    prod[i, 1] = ri * ri
+    prod[i, 2] = b[i] * b[i]
+
+
+@wp.kernel
+def cg_init_finish(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), flags: wp.array(dtype=wp.int32)):
+    sc[RZ] = tot[0]
+    sc[RR] = tot[1]
+    sc[BB] = tot[2]
+    flags[ITER] = 0
+    flags[DONE] = 0
+    if tot[1] <= sc[TOL2] * tot[2] or tot[1] == wp.float64(0.0):
+        flags[DONE] = 1
+    flags[COND] = 1 - flags[DONE]
+
+
+@wp.kernel
+def cg_matvec(
+    diag: wp.array(dtype=wp.float64),
+    offd: wp.array2d(dtype=wp.float64),
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    p: wp.array(dtype=wp.float64),
+    flags: wp.array(dtype=wp.int32),
+    q: wp.array(dtype=wp.float64),
+    prod: wp.array2d(dtype=wp.float64),
+):
+    i = wp.tid()
+    if flags[DONE] != 0:
+        return
+    qi = row_product(i, diag, offd, nbr_count, nbr_index, p)
+    q[i] = qi
+    prod[i, 0] = p[i] * qi
+
+
+@wp.kernel
+def cg_alpha(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), flags: wp.array(dtype=wp.int32)):
+    if flags[DONE] != 0:
+        return
+    pq = tot[0]
+    if pq > wp.float64(0.0):
+        sc[ALPHA] = sc[RZ] / pq
+    else:
+        sc[ALPHA] = wp.float64(0.0)
+
+
+@wp.kernel
+def cg_update(
+    diag: wp.array(dtype=wp.float64),
+    p: wp.array(dtype=wp.float64),
+    q: wp.array(dtype=wp.float64),
+    sc: wp.array(dtype=wp.float64),
+    flags: wp.array(dtype=wp.int32),
+    x: wp.array(dtype=wp.float64),
+    r: wp.array(dtype=wp.float64),
+    z: wp.array(dtype=wp.float64),
+    prod: wp.array2d(dtype=wp.float64),
+):
+    i = wp.tid()
+    if flags[DONE] != 0:
+        return
+    a = sc[ALPHA]
+    x[i] = x[i] + a * p[i]
+    ri = r[i] - a * q[i]
+    zi = ri / diag[i]
+    r[i] = ri
+    z[i] = zi
+    prod[i, 0] = ri * zi
+    prod[i, 1] = ri * ri
+
+
+@wp.kernel
+def cg_beta(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), flags: wp.array(dtype=wp.int32)):
+    if flags[DONE] != 0:
+        return
+    rz_new = tot[0]
+    rz_old = sc[RZ]
+    b = wp.float64(0.0)
+    if rz_old != wp.float64(0.0):
+        b = rz_new / rz_old
+    sc[BETA] = b
+    sc[RZ] = rz_new
+    sc[RR] = tot[1]
+    it = flags[ITER] + 1
+    flags[ITER] = it
+    if tot[1] <= sc[TOL2] * sc[BB]:
+        flags[DONE] = 1
+    elif it >= flags[MAXIT]:
+        flags[DONE] = 1
+        flags[FAILURES] = flags[FAILURES] + 1
+    flags[COND] = 1 - flags[DONE]
+
+
+@wp.kernel
+def cg_direction(
+    z: wp.array(dtype=wp.float64),
+    sc: wp.array(dtype=wp.float64),
+    flags: wp.array(dtype=wp.int32),
+    p: wp.array(dtype=wp.float64),
+):
+    i = wp.tid()
+    if flags[DONE] != 0:
+        return
+    p[i] = z[i] + sc[BETA] * p[i]
+
+
+@wp.kernel
+def cg_finish(flags: wp.array(dtype=wp.int32)):
+    it = flags[ITER]
+    flags[ITER_SUM] = flags[ITER_SUM] + it
+    flags[ITER_MAX] = wp.max(flags[ITER_MAX], it)
+    flags[SOLVES] = flags[SOLVES] + 1

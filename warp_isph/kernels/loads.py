@@ -1,0 +1,86 @@
+"""Loads of the liquid on the tank, gathered on the wall particles.
+
+Each wall particle sums the equal-and-opposite partner of the pairwise force
+that the fluid feels from it in the correction (pressure, eq. 17) and in the
+predictor (viscous, eq. 24), so the loads obey Newton's third law exactly:
+at rest the total equals the liquid's weight.
+
+Output rows (float64, one per particle, summed by :mod:`.reduce`):
+columns 0-2 pressure force, 3-5 viscous force, 6-8 pressure moment,
+9-11 viscous moment (about ``ref``), 12-14 mass-weighted fluid position,
+15 fluid mass (for the centre of gravity).
+"""
+
+import warp as wp
+
+from .sph import kernel_dwdr, kernel_grad
+
+LOAD_COLUMNS = 16
+
+
+@wp.func
+def put3(out: wp.array2d(dtype=wp.float64), i: int, c: int, a: wp.vec3):
+    out[i, c + 0] = wp.float64(a[0])
+    out[i, c + 1] = wp.float64(a[1])
+    out[i, c + 2] = wp.float64(a[2])
+
+
+@wp.kernel
+def wall_loads(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    rho: wp.array(dtype=float),
+    x_star: wp.array(dtype=wp.vec3),
+    rho_star: wp.array(dtype=float),
+    p: wp.array(dtype=float),
+    x_new: wp.array(dtype=wp.vec3),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    nu: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    eta2: float,
+    ref: wp.vec3,
+    out: wp.array2d(dtype=wp.float64),
+):
+    i = wp.tid()
+    zero = wp.vec3(0.0, 0.0, 0.0)
+    if i < n_fluid:
+        put3(out, i, 0, zero)
+        put3(out, i, 3, zero)
+        put3(out, i, 6, zero)
+        put3(out, i, 9, zero)
+        put3(out, i, 12, x_new[i] * mass)
+        out[i, 15] = wp.float64(mass)
+        return
+    xi = x[i]
+    pi_term = p[i] / (rho_ref * rho_ref)
+    fp = wp.vec3(0.0, 0.0, 0.0)
+    fv = wp.vec3(0.0, 0.0, 0.0)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        if j < n_fluid:
+            # pressure pair at the predicted positions (walls do not move)
+            rho_j = rho_star[j]
+            rij = xi - x_star[j]
+            fp -= mass * mass * (pi_term + p[j] / (rho_j * rho_j)) * kernel_grad(rij, inv_h, alpha, kind)
+            if nu > 0.0:
+                # viscous pair at the start-of-step positions, wall velocity 0
+                r0 = xi - x[j]
+                r2 = wp.dot(r0, r0)
+                r = wp.sqrt(r2)
+                s = rho[j] + rho_ref
+                coef = 4.0 * mass * nu * s * r * kernel_dwdr(r, inv_h, alpha, kind) / (s * s * (r2 + eta2))
+                # force on the fluid particle j is mass * coef * (v_j - 0); the wall gets minus that
+                fv -= mass * coef * v[j]
+    arm = xi - ref
+    put3(out, i, 0, fp)
+    put3(out, i, 3, fv)
+    put3(out, i, 6, wp.cross(arm, fp))
+    put3(out, i, 9, wp.cross(arm, fv))
+    put3(out, i, 12, zero)
+    out[i, 15] = wp.float64(0.0)

@@ -1,0 +1,75 @@
+"""SPH maths as ``@wp.func``: kernel functions, gradients, pairwise terms.
+
+Kernels (support radius 2h, q = r/h):
+
+* cubic spline, eq. (15) of the seed: ``W = alpha * f(q)`` with
+  ``f = 1 - 3/2 q^2 + 3/4 q^3`` (q < 1), ``1/4 (2 - q)^3`` (1 <= q < 2);
+  ``alpha = 2/(3h), 10/(7 pi h^2), 1/(pi h^3)`` in 1, 2, 3D;
+* Wendland C2 (Wendland 1995, written with support 2h):
+  ``W = alpha (1 - q/2)^4 (2q + 1)``, ``alpha = 7/(4 pi h^2), 21/(16 pi h^3)``
+  in 2D and 3D.
+
+``alpha`` is computed on the host (:func:`warp_isph.sph.kernel_alpha`) and
+passed to the kernels; the dimension never appears anywhere else.
+"""
+
+import warp as wp
+
+KERNEL_CUBIC = wp.constant(0)
+KERNEL_WENDLAND = wp.constant(1)
+
+
+@wp.func
+def kernel_w(r: float, inv_h: float, alpha: float, kind: int) -> float:
+    """Kernel value W(r, h)."""
+    q = r * inv_h
+    if q >= 2.0:
+        return 0.0
+    if kind == KERNEL_WENDLAND:
+        t = 1.0 - 0.5 * q
+        return alpha * t * t * t * t * (2.0 * q + 1.0)
+    if q < 1.0:
+        return alpha * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+    t = 2.0 - q
+    return alpha * 0.25 * t * t * t
+
+
+@wp.func
+def kernel_dwdr(r: float, inv_h: float, alpha: float, kind: int) -> float:
+    """Radial derivative dW/dr (<= 0)."""
+    q = r * inv_h
+    if q >= 2.0:
+        return 0.0
+    if kind == KERNEL_WENDLAND:
+        t = 1.0 - 0.5 * q
+        # d/dq [(1 - q/2)^4 (2q + 1)] = -5 q (1 - q/2)^3
+        return alpha * inv_h * (-5.0 * q * t * t * t)
+    if q < 1.0:
+        return alpha * inv_h * (-3.0 * q + 2.25 * q * q)
+    t = 2.0 - q
+    return alpha * inv_h * (-0.75 * t * t)
+
+
+@wp.func
+def kernel_grad(rij: wp.vec3, inv_h: float, alpha: float, kind: int) -> wp.vec3:
+    """grad_i W(r_i - r_j): points from j towards i times dW/dr (so towards j)."""
+    r = wp.length(rij)
+    if r < 1.0e-12:
+        return wp.vec3(0.0, 0.0, 0.0)
+    return rij * (kernel_dwdr(r, inv_h, alpha, kind) / r)
+
+
+@wp.func
+def laplacian_weight(rij: wp.vec3, rho_i: float, rho_j: float, m_j: float,
+                     inv_h: float, alpha: float, kind: int, eta2: float) -> float:
+    """Non-negative pair weight w_ij of the Shao-Lo Laplacian, eq. (19).
+
+    (lap P)_i = sum_j m_j 8/(rho_i + rho_j)^2 P_ij (r_ij . grad_i W_ij) / (r_ij^2 + eta^2)
+              = sum_j w_ij (P_j - P_i),
+    w_ij = -8 m_j r dW/dr / ((rho_i + rho_j)^2 (r^2 + eta^2)) >= 0.
+    """
+    r2 = wp.dot(rij, rij)
+    r = wp.sqrt(r2)
+    dwdr = kernel_dwdr(r, inv_h, alpha, kind)
+    s = rho_i + rho_j
+    return -8.0 * m_j * r * dwdr / (s * s * (r2 + eta2))

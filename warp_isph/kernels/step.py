@@ -1,0 +1,412 @@
+"""The passes of one projection step (Shao & Lo 2003, as in the seed).
+
+Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all
+layers). Walls never move in the tank frame and carry the rest density
+``rho_ref`` in every pairwise term; fluid terms use the particle's density.
+Sums are in gather form: each thread writes only its own particle.
+"""
+
+import warp as wp
+
+from .sph import kernel_dwdr, kernel_grad, kernel_w, laplacian_weight
+from .types import FrameMotion, body_force
+
+
+@wp.func
+def pair_density(j: int, n_fluid: int, rho: wp.array(dtype=float), rho_ref: float) -> float:
+    if j < n_fluid:
+        return rho[j]
+    return rho_ref
+
+
+@wp.kernel
+def predict(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    rho: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    nu: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    eta2: float,
+    frame: wp.array(dtype=FrameMotion),
+    dt: wp.array(dtype=float),
+    x_star: wp.array(dtype=wp.vec3),
+    v_star: wp.array(dtype=wp.vec3),
+    acc_visc: wp.array(dtype=wp.vec3),
+):
+    """Eqs. (3)-(5): u* = u + (f + nu lap u) dt, r* = r + u* dt, viscous term (24)."""
+    i = wp.tid()
+    if i >= n_fluid:
+        x_star[i] = x[i]
+        v_star[i] = wp.vec3(0.0, 0.0, 0.0)
+        return
+    xi = x[i]
+    vi = v[i]
+    rho_i = rho[i]
+    a = wp.vec3(0.0, 0.0, 0.0)
+    if nu > 0.0:
+        for k in range(nbr_count[i]):
+            j = nbr_index[i, k]
+            rij = xi - x[j]
+            r2 = wp.dot(rij, rij)
+            r = wp.sqrt(r2)
+            rho_j = pair_density(j, n_fluid, rho, rho_ref)
+            s = rho_i + rho_j
+            # eq. (24) with mu = rho nu; walls are no-slip (velocity 0 in the tank frame)
+            vj = wp.vec3(0.0, 0.0, 0.0)
+            if j < n_fluid:
+                vj = v[j]
+            coef = 4.0 * mass * nu * s * r * kernel_dwdr(r, inv_h, alpha, kind) / (s * s * (r2 + eta2))
+            a += coef * (vi - vj)
+    acc_visc[i] = a
+    us = vi + (body_force(frame[0], xi, vi) + a) * dt[0]
+    v_star[i] = us
+    x_star[i] = xi + us * dt[0]
+
+
+@wp.kernel
+def density(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    rho: wp.array(dtype=float),
+    div_v: wp.array(dtype=float),
+    fluid_neighbours: wp.array(dtype=wp.int32),
+):
+    """Summation density, eq. (13) with A = rho, over fluid and wall particles,
+    and the velocity divergence in difference form,
+    div u_i = sum_j (m/rho_ref) (u_j - u_i) . grad_i W_ij (exact for a uniform
+    field even where the support is cut by the free surface)."""
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    s = mass * kernel_w(0.0, inv_h, alpha, kind)
+    d = float(0.0)
+    nf = int(0)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        rij = xi - x[j]
+        r = wp.length(rij)
+        w = kernel_w(r, inv_h, alpha, kind)
+        s += mass * w
+        d += wp.dot(v[j] - vi, kernel_grad(rij, inv_h, alpha, kind))
+        if j < n_fluid and w > 0.0:
+            nf += 1
+    rho[i] = s
+    div_v[i] = d * mass / rho_ref
+    fluid_neighbours[i] = wp.int32(nf)
+
+
+@wp.kernel
+def div_position(
+    x: wp.array(dtype=wp.vec3),
+    rho: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    out: wp.array(dtype=float),
+):
+    """div r = -sum_j m_j/rho_j r_ij . grad_i W_ij (= dimension inside the liquid)."""
+    i = wp.tid()
+    xi = x[i]
+    s = float(0.0)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        rij = xi - x[j]
+        s -= mass / pair_density(j, n_fluid, rho, rho_ref) * wp.dot(rij, kernel_grad(rij, inv_h, alpha, kind))
+    out[i] = s
+
+
+@wp.kernel
+def classify(
+    ratio: wp.array(dtype=float),
+    surface_measure: wp.array(dtype=float),
+    fluid_neighbours: wp.array(dtype=wp.int32),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    threshold: float,
+    density_threshold: float,
+    dirichlet: wp.array(dtype=wp.int32),
+):
+    """Dirichlet (p = 0) rows: free-surface fluid and dry wall particles.
+
+    Fluid: ``surface_measure[i] < threshold`` (rho*/rho_rest, or div r / dim).
+    Wall: p = 0 where rho*/rho_rest < density_threshold (the liquid has left
+    part of its support, as at a free surface), or where neither it nor a wall
+    particle next to it has a fluid neighbour inside the kernel support.
+    """
+    i = wp.tid()
+    if i < n_fluid:
+        flag = 0
+        if surface_measure[i] < threshold:
+            flag = 1
+        dirichlet[i] = wp.int32(flag)
+        return
+    if ratio[i] < density_threshold:
+        dirichlet[i] = wp.int32(1)
+        return
+    active = fluid_neighbours[i] > 0
+    if not active:
+        for k in range(nbr_count[i]):
+            j = nbr_index[i, k]
+            if j >= n_fluid and fluid_neighbours[j] > 0:
+                active = True
+    if active:
+        dirichlet[i] = wp.int32(0)
+    else:
+        dirichlet[i] = wp.int32(1)
+
+
+@wp.kernel
+def classify_near_surface(
+    ratio: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    threshold: float,
+    dirichlet: wp.array(dtype=wp.int32),
+):
+    """Second free-surface layer: fluid with rho*/rho_rest < threshold next to a
+    free-surface particle. Its support is still cut by the surface, so its PPE
+    row would miss the pressure beyond it; it gets a Dirichlet value too (2)."""
+    i = wp.tid()
+    if i >= n_fluid or dirichlet[i] != 0 or ratio[i] >= threshold:
+        return
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        if j < n_fluid and dirichlet[j] == 1:
+            dirichlet[i] = wp.int32(2)
+            return
+
+
+@wp.kernel
+def surface_pressure(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    dirichlet: wp.array(dtype=wp.int32),
+    ratio: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    spacing: float,
+    depth_scale: float,
+    r_top: float,
+    r_second: float,
+    frame: wp.array(dtype=FrameMotion),
+    p_dir: wp.array(dtype=float),
+):
+    """Dirichlet value of a free-surface particle: p = 0 on the surface itself.
+
+    The free surface lies half a spacing outside the top particle layer (where
+    the liquid's volume ends), not at the particle centres. Each near-surface
+    particle gets the pressure of its depth d below that surface,
+        p_i = rho_ref * d * max(0, -f . n),
+    f the body force (gravity and frame inertia), n = -c/|c| the outward
+    normal, c = sum_j V_j grad_i W_ij. The depth comes from the kernel
+    deficiency rho*/rho_rest, interpolated between its values on a flat
+    lattice surface: r_top at d = spacing/2, r_second at d = 3 spacing/2.
+    This keeps pressures first-order right up to the surface and lets the
+    symmetric gradient (17) carry the surface layers' weight while conserving
+    momentum exactly. ``depth_scale`` = 0 gives the plain p = 0 at the
+    particles. Dry wall particles get p = 0.
+    """
+    i = wp.tid()
+    if dirichlet[i] == 0 or i >= n_fluid:
+        p_dir[i] = 0.0
+        return
+    depth = depth_scale * spacing * wp.clamp(0.5 + (ratio[i] - r_top) / (r_second - r_top), 0.0, 2.0)
+    xi = x[i]
+    c = wp.vec3(0.0, 0.0, 0.0)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        c += kernel_grad(xi - x[j], inv_h, alpha, kind)
+    c = c * (mass / rho_ref)
+    lc = wp.length(c)
+    val = float(0.0)
+    if lc > 1.0e-6 * inv_h:
+        n = -c / lc
+        f = body_force(frame[0], xi, v[i])
+        val = rho_ref * depth * wp.max(0.0, -wp.dot(f, n))
+    p_dir[i] = val
+
+
+@wp.kernel
+def density_ratio(rho: wp.array(dtype=float), rho_rest: wp.array(dtype=float), out: wp.array(dtype=float)):
+    i = wp.tid()
+    out[i] = rho[i] / rho_rest[i]
+
+
+@wp.kernel
+def assemble_ppe(
+    x: wp.array(dtype=wp.vec3),
+    rho: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    dirichlet: wp.array(dtype=wp.int32),
+    p_dir: wp.array(dtype=float),
+    p_prev: wp.array(dtype=float),
+    rho_rest: wp.array(dtype=float),
+    div_v: wp.array(dtype=float),
+    w_div: float,
+    w_rho: float,
+    rho_near_surface: float,
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    eta2: float,
+    dt: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.float64),
+    offd: wp.array2d(dtype=wp.float64),
+    rhs: wp.array(dtype=wp.float64),
+    x0: wp.array(dtype=wp.float64),
+):
+    """Rows of M p = b, M = -(Laplacian (19)), symmetric positive definite.
+
+    (M p)_i = sum_j w_ij (p_i - p_j); a Dirichlet neighbour's known p_j moves
+    to the right-hand side (w_ij p_j), which keeps M symmetric.
+    Every active row, fluid or wall, carries the source
+        b_i = w_div * (-div u*_i / dt)
+            + w_rho * (rho*_i - rho_rest_i) / (rho_ref dt^2),
+    the first the divergence-free source (Cummins & Rudman 1999), the second
+    the seed's density-invariant source, eq. (10); rho_rest is the particle's
+    density in the resting, completely filled tank (rho_ref for fluid; for a
+    wall particle, that of its place in the wall lattice), so liquid pressing
+    on a wall raises the wall particles' density and pressure, as in the seed.
+    With ``rho_near_surface`` = 0, rows next to a Dirichlet particle keep only
+    a compression (rho* > rho_rest) in the density term: their summation
+    density is cut by the surface, which would otherwise read as suction.
+    Dirichlet rows: identity with b = p_dir (see :func:`surface_pressure`).
+    """
+    i = wp.tid()
+    count = nbr_count[i]
+    if dirichlet[i] != 0:
+        diag[i] = wp.float64(1.0)
+        rhs[i] = wp.float64(p_dir[i])
+        x0[i] = wp.float64(p_dir[i])
+        for k in range(count):
+            offd[i, k] = wp.float64(0.0)
+        return
+    xi = x[i]
+    rho_i = pair_density(i, n_fluid, rho, rho_ref)
+    d = float(0.0)
+    bd = float(0.0)
+    near = float(1.0)
+    for k in range(count):
+        j = nbr_index[i, k]
+        rij = xi - x[j]
+        w = laplacian_weight(rij, rho_i, pair_density(j, n_fluid, rho, rho_ref), mass, inv_h, alpha, kind, eta2)
+        d += w
+        if dirichlet[j] != 0:
+            offd[i, k] = wp.float64(0.0)
+            bd += w * p_dir[j]
+            if j < n_fluid and w > 0.0:
+                near = rho_near_surface
+        else:
+            offd[i, k] = wp.float64(-w)
+    diag[i] = wp.float64(d)
+    h = dt[0]
+    drho = rho[i] - rho_rest[i]
+    if near < 1.0:
+        drho = wp.max(drho, 0.0)
+    src = -w_div * div_v[i] / h + w_rho * drho / (rho_ref * h * h)
+    rhs[i] = wp.float64(src + bd)
+    x0[i] = wp.float64(p_prev[i])
+
+
+@wp.kernel
+def correct(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    x_star: wp.array(dtype=wp.vec3),
+    v_star: wp.array(dtype=wp.vec3),
+    rho_star: wp.array(dtype=float),
+    p_solve: wp.array(dtype=wp.float64),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    dt: wp.array(dtype=float),
+    dirichlet: wp.array(dtype=wp.int32),
+    surface_correction: int,
+    plane_normal: wp.vec3,
+    x_out: wp.array(dtype=wp.vec3),
+    v_out: wp.array(dtype=wp.vec3),
+    rho_out: wp.array(dtype=float),
+    p_out: wp.array(dtype=float),
+):
+    """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions.
+
+    Free-surface (Dirichlet) particles have only part of a kernel support, so
+    (17) gives them only part of the pressure gradient that holds them up;
+    with ``surface_correction`` = 1 they use the kernel-gradient-corrected
+    difference form instead, grad p = M^-1 sum_j V_j (p_j - p_i) grad W,
+    M = sum_j V_j grad W (x) (x_j - x_i) (Bonet & Lok 1999), which is exact
+    for a linear field on any support. ``plane_normal`` is the out-of-plane
+    axis of a 2D run (zero in 3D), added to M so it can be inverted.
+    """
+    i = wp.tid()
+    p_i = float(p_solve[i])
+    p_out[i] = p_i
+    rho_out[i] = rho_star[i]
+    if i >= n_fluid:
+        x_out[i] = x[i]
+        v_out[i] = wp.vec3(0.0, 0.0, 0.0)
+        return
+    xi = x_star[i]
+    rho_i = rho_star[i]
+    pi_term = p_i / (rho_i * rho_i)
+    a = wp.vec3(0.0, 0.0, 0.0)
+    g = wp.vec3(0.0, 0.0, 0.0)
+    mm = wp.outer(plane_normal, plane_normal)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        rho_j = pair_density(j, n_fluid, rho_star, rho_ref)
+        rij = xi - x_star[j]
+        gw = kernel_grad(rij, inv_h, alpha, kind)
+        p_j = float(p_solve[j])
+        a -= mass * (pi_term + p_j / (rho_j * rho_j)) * gw
+        vol = mass / rho_j
+        g += vol * (p_j - p_i) * gw
+        mm -= vol * wp.outer(gw, rij)
+    if surface_correction != 0 and dirichlet[i] != 0:
+        if wp.abs(wp.determinant(mm)) > 0.05:
+            a = -(wp.inverse(mm) @ g) / rho_i
+    vn = v_star[i] + a * dt[0]
+    v_out[i] = vn
+    x_out[i] = x[i] + 0.5 * (v[i] + vn) * dt[0]
+
+
+@wp.kernel
+def set_scalar(value: float, out: wp.array(dtype=float)):
+    out[0] = value

@@ -1,0 +1,103 @@
+"""Host side of the Jacobi-PCG pressure solve (kernels in :mod:`warp_isph.kernels.cg`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .kernels import cg as K
+from .kernels.reduce import sum_partials, sum_rows_partial
+
+
+class Reducer:
+    """Deterministic column sums of a float64 (n, ncols) array into a device vector."""
+
+    def __init__(self, ncols: int, nchunks: int, device):
+        self.ncols = ncols
+        self.nchunks = nchunks
+        self.device = device
+        self.partial = wp.zeros((nchunks, ncols), dtype=wp.float64, device=device)
+        self.total = wp.zeros(ncols, dtype=wp.float64, device=device)
+
+    def __call__(self, values: wp.array, n: int, ncols: int | None = None) -> wp.array:
+        nc = self.ncols if ncols is None else ncols
+        wp.launch(sum_rows_partial, dim=(self.nchunks, nc), inputs=[values, n, self.nchunks],
+                  outputs=[self.partial], device=self.device)
+        wp.launch(sum_partials, dim=nc, inputs=[self.partial, self.nchunks], outputs=[self.total],
+                  device=self.device)
+        return self.total
+
+
+class JacobiPCG:
+    """Preconditioned CG on the fixed-width matrix (diag, offd, nbr_count, nbr_index).
+
+    Warm-started from ``x`` on entry; the solution is left in ``x``. The loop
+    runs in :func:`wp.capture_while`, so on CUDA it can live inside a graph;
+    convergence is tested on the device after every iteration.
+    """
+
+    def __init__(self, n: int, nchunks: int, device, tolerance: float, max_iterations: int):
+        self.n = n
+        self.device = device
+        f64 = wp.float64
+        self.x = wp.zeros(n, dtype=f64, device=device)
+        self.b = wp.zeros(n, dtype=f64, device=device)
+        self.r = wp.zeros(n, dtype=f64, device=device)
+        self.z = wp.zeros(n, dtype=f64, device=device)
+        self.p = wp.zeros(n, dtype=f64, device=device)
+        self.q = wp.zeros(n, dtype=f64, device=device)
+        self.prod = wp.zeros((n, 3), dtype=f64, device=device)
+        self.sc = wp.zeros(8, dtype=f64, device=device)
+        self.flags = wp.zeros(8, dtype=wp.int32, device=device)
+        self.reduce = Reducer(3, nchunks, device)
+        self.set_tolerance(tolerance, max_iterations)
+
+    def set_tolerance(self, tolerance: float, max_iterations: int) -> None:
+        sc = self.sc.numpy()
+        sc[5] = tolerance * tolerance
+        self.sc.assign(sc)
+        flags = self.flags.numpy()
+        flags[2] = max_iterations
+        self.flags.assign(flags)
+
+    def _iteration(self, diag, offd, count, index):
+        dev = self.device
+        wp.launch(K.cg_matvec, dim=self.n, inputs=[diag, offd, count, index, self.p, self.flags],
+                  outputs=[self.q, self.prod], device=dev)
+        tot = self.reduce(self.prod, self.n, 1)
+        wp.launch(K.cg_alpha, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
+        wp.launch(K.cg_update, dim=self.n, inputs=[diag, self.p, self.q, self.sc, self.flags],
+                  outputs=[self.x, self.r, self.z, self.prod], device=dev)
+        tot = self.reduce(self.prod, self.n, 2)
+        wp.launch(K.cg_beta, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
+        wp.launch(K.cg_direction, dim=self.n, inputs=[self.z, self.sc, self.flags], outputs=[self.p], device=dev)
+
+    def solve(self, diag, offd, count, index) -> None:
+        dev = self.device
+        wp.launch(K.cg_init, dim=self.n, inputs=[diag, offd, count, index, self.b, self.x],
+                  outputs=[self.r, self.z, self.p, self.prod], device=dev)
+        tot = self.reduce(self.prod, self.n, 3)
+        wp.launch(K.cg_init_finish, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
+        cond = self.flags[3:4]
+        wp.capture_while(cond, self._iteration, diag=diag, offd=offd, count=count, index=index)
+        wp.launch(K.cg_finish, dim=1, inputs=[self.flags], device=dev)
+
+    # -- statistics (host reads) --------------------------------------------
+    def stats(self) -> dict:
+        f = self.flags.numpy()
+        sc = self.sc.numpy()
+        solves = int(f[7])
+        return {
+            "last_iterations": int(f[1]),
+            "solves": solves,
+            "iterations_total": int(f[4]),
+            "iterations_max": int(f[5]),
+            "iterations_mean": float(f[4]) / solves if solves else 0.0,
+            "failures": int(f[6]),
+            "last_relative_residual": float(np.sqrt(sc[3] / sc[4])) if sc[4] > 0 else 0.0,
+        }
+
+    def reset_stats(self) -> None:
+        f = self.flags.numpy()
+        f[4:8] = 0
+        self.flags.assign(f)

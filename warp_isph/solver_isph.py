@@ -1,0 +1,275 @@
+"""``SolverISPH``: the projection ISPH step of Shao & Lo (2003) on Warp.
+
+One step (all on the model's device, nothing allocated, no host copy):
+
+1. neighbour list at r_t (hash grid, radius 2h + skin) — it also serves r*;
+2. predictor (3)-(5): gravity, frame inertia and viscosity (24);
+3. summation density rho* at r* and free-surface / dry-wall classification;
+4. PPE (10) with the Laplacian (19), assembled on the neighbour list;
+5. Jacobi-PCG warm-started from the last pressure;
+6. correction (6)-(8) with the symmetric gradient (17);
+7. loads on the wall particles and the liquid centre of gravity.
+
+The only host synchronisation is in :meth:`SolverISPH.stable_dt` (the
+adaptive time step) and in the read-out methods (``loads``, ``stats``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .config import SolverConfig
+from .kernels import neighbours as KN
+from .kernels import step as KS
+from .kernels.loads import LOAD_COLUMNS, wall_loads
+from .kernels.reduce import max_partials, max_speed_partial
+from .linalg import JacobiPCG, Reducer
+from .model import Control, Model, State
+from .sph import kernel_alpha, kernel_id, lattice_surface_ratios
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Loads:
+    """Loads of the liquid on the tank after a step, tank frame, SI.
+
+    Forces [N] (2D: [N/m]) and moments [N m] (2D: [N m/m]) about the tank's
+    reference point; ``cog`` [m] is the liquid's centre of gravity.
+    """
+
+    force_pressure: np.ndarray
+    force_viscous: np.ndarray
+    moment_pressure: np.ndarray
+    moment_viscous: np.ndarray
+    cog: np.ndarray
+
+    @property
+    def force(self) -> np.ndarray:
+        return self.force_pressure + self.force_viscous
+
+    @property
+    def moment(self) -> np.ndarray:
+        return self.moment_pressure + self.moment_viscous
+
+
+class SolverISPH:
+    """Incompressible SPH solver; owns its scratch buffers, not the states."""
+
+    def __init__(self, model: Model, config: SolverConfig | None = None):
+        self.model = model
+        self.config = config or SolverConfig()
+        cfg = self.config
+        dev = model.device
+        self.device = dev
+        n = model.n
+        self.n = n
+        dx, h = model.spacing, model.h
+        self.inv_h = 1.0 / h
+        self.kind = kernel_id(cfg.kernel)
+        self.alpha = kernel_alpha(cfg.kernel, model.dim, h)
+        self.eta2 = (0.1 * h) ** 2
+        self.radius = 2.0 * h + cfg.neighbour_skin * dx
+        if cfg.max_neighbours > 0:
+            self.max_nbrs = cfg.max_neighbours
+        else:
+            ball = math.pi * (self.radius / dx) ** 2 if model.dim == 2 else 4.0 / 3.0 * math.pi * (self.radius / dx) ** 3
+            self.max_nbrs = int(math.ceil(1.6 * ball)) + 8
+        nchunks = cfg.reductions or (1 if dev.is_cpu else 1024)
+
+        # neighbour grid: cells of the support radius 2h
+        lengths = model.tank.lengths3() + 2.0 * (model.wall_layers + 1) * dx
+        dims = [max(1, min(256, int(math.ceil(L / (2.0 * h))))) for L in lengths]
+        if model.dim == 2:
+            dims[1 if model.tank.plane == "xz" else 0] = 1
+        self.grid_dims = dims
+        self.grid = wp.HashGrid(*dims, device=dev)
+        self.grid.reserve(n)
+
+        z = lambda dtype, shape=n: wp.zeros(shape, dtype=dtype, device=dev)  # noqa: E731
+        self.nbr_count = z(wp.int32)
+        self.nbr_index = z(wp.int32, (n, self.max_nbrs))
+        self.overflow = z(wp.int32, 1)
+        self.x_star = z(wp.vec3)
+        self.v_star = z(wp.vec3)
+        self.acc_visc = z(wp.vec3)
+        self.rho_star = z(float)
+        self.fluid_nbrs = z(wp.int32)
+        self.surface_measure = z(float)
+        self.ratio = z(float)
+        self.div_v = z(float)
+        self.p_dir = z(float)
+        self._depth_scale = cfg.surface_depth_scale if cfg.surface_pressure else 0.0
+        self._r_top, self._r_second = lattice_surface_ratios(cfg.kernel, model.dim, h, dx)
+        self._surface_threshold = cfg.free_surface_threshold or 0.5 * (self._r_top + self._r_second)
+        second = cfg.second_layer_threshold
+        if second is None:
+            second = 0.5 * (self._r_second + 1.0) if cfg.surface_pressure else 0.0
+        self._second_threshold = second
+        src = cfg.ppe_source
+        self._w_div = 0.0 if src == "density" else 1.0
+        self._w_rho = {"density": 1.0, "divergence": 0.0, "mixed": cfg.density_relaxation}[src]
+        self._rho_near = 1.0 if src == "density" else 0.0
+        self.dirichlet = z(wp.int32)
+        self.diag = z(wp.float64)
+        self.offd = z(wp.float64, (n, self.max_nbrs))
+        self.dt = z(float, 1)
+        self.speed_partial = z(float, nchunks)
+        self.speed = z(float, 1)
+        self.load_rows = z(wp.float64, (n, LOAD_COLUMNS))
+        self.load_reduce = Reducer(LOAD_COLUMNS, nchunks, dev)
+        self.nchunks = nchunks
+        self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations)
+        normal = np.zeros(3, dtype=np.float32)
+        if model.dim == 2:
+            normal[1 if model.tank.plane == "xz" else 0] = 1.0
+        self.plane_normal = wp.vec3(*normal)
+        self.steps = 0
+        self.rho_rest = self._rest_density()
+        ref = np.asarray(model.tank.reference_point, dtype=np.float32)
+        self.ref = wp.vec3(*ref)
+
+    def _rest_density(self) -> wp.array:
+        """Density of every particle in the resting, completely filled tank.
+
+        rho_ref for fluid; for a wall particle, the summation density over its
+        wall lattice and a fluid lattice filling the whole tank (made once here).
+        """
+        m = self.model
+        full = m.full_tank_x
+        walls = m.initial_x[m.n_fluid:]
+        pts = np.concatenate([walls, full]).astype(np.float32)
+        n_w = len(walls)
+        x = wp.array(pts, dtype=wp.vec3, device=self.device)
+        grid = wp.HashGrid(*self.grid_dims, device=self.device)
+        grid.build(x, 2.0 * m.h)
+        count = wp.zeros(len(pts), dtype=wp.int32, device=self.device)
+        index = wp.zeros((len(pts), self.max_nbrs), dtype=wp.int32, device=self.device)
+        over = wp.zeros(1, dtype=wp.int32, device=self.device)
+        wp.launch(KN.build_neighbour_list, dim=len(pts), inputs=[grid.id, x, self.radius, self.max_nbrs],
+                  outputs=[count, index, over], device=self.device)
+        rho = wp.zeros(len(pts), dtype=float, device=self.device)
+        nfl = wp.zeros(len(pts), dtype=wp.int32, device=self.device)
+        vel = wp.zeros(len(pts), dtype=wp.vec3, device=self.device)
+        div = wp.zeros(len(pts), dtype=float, device=self.device)
+        wp.launch(KS.density, dim=len(pts), inputs=[x, vel, 0, count, index, m.particle_mass, m.rho_ref,
+                                                    self.inv_h, self.alpha, self.kind],
+                  outputs=[rho, div, nfl], device=self.device)
+        rest = np.full(m.n, m.rho_ref, dtype=np.float32)
+        rest[m.n_fluid:] = rho.numpy()[:n_w]
+        return wp.array(rest, dtype=float, device=self.device)
+
+    # ------------------------------------------------------------------
+    def _common(self):
+        m = self.model
+        return m.particle_mass, self.inv_h, self.alpha, self.kind
+
+    def build_neighbours(self, x: wp.array) -> None:
+        self.grid.build(x, 2.0 * self.model.h)
+        wp.launch(KN.build_neighbour_list, dim=self.n,
+                  inputs=[self.grid.id, x, self.radius, self.max_nbrs],
+                  outputs=[self.nbr_count, self.nbr_index, self.overflow], device=self.device)
+
+    def step(self, state_in: State, state_out: State, control: Control, dt: float) -> None:
+        """Advance ``state_in`` by ``dt`` [s] into ``state_out`` under ``control``."""
+        m = self.model
+        dev = self.device
+        mass, inv_h, alpha, kind = self._common()
+        dx_ = m.spacing
+        nf = m.n_fluid
+        n = self.n
+        wp.launch(KS.set_scalar, dim=1, inputs=[float(dt)], outputs=[self.dt], device=dev)
+        self.build_neighbours(state_in.particle_x)
+        cnt, idx = self.nbr_count, self.nbr_index
+        wp.launch(KS.predict, dim=n,
+                  inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, nf, cnt, idx,
+                          mass, m.viscosity, m.rho_ref, inv_h, alpha, kind, self.eta2, control.frame, self.dt],
+                  outputs=[self.x_star, self.v_star, self.acc_visc], device=dev)
+        wp.launch(KS.density, dim=n,
+                  inputs=[self.x_star, self.v_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind],
+                  outputs=[self.rho_star, self.div_v, self.fluid_nbrs], device=dev)
+        wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest],
+                  outputs=[self.ratio], device=dev)
+        threshold = self._surface_threshold
+        measure = self.ratio
+        if self.config.free_surface == "divergence":
+            wp.launch(KS.div_position, dim=n,
+                      inputs=[self.x_star, self.rho_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind],
+                      outputs=[self.surface_measure], device=dev)
+            threshold = self.config.free_surface_threshold * m.dim
+            measure = self.surface_measure
+        wp.launch(KS.classify, dim=n,
+                  inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, threshold,
+                          self.config.wall_threshold],
+                  outputs=[self.dirichlet], device=dev)
+        if self._second_threshold > 0.0:
+            wp.launch(KS.classify_near_surface, dim=n,
+                      inputs=[self.ratio, nf, cnt, idx, self._second_threshold],
+                      outputs=[self.dirichlet], device=dev)
+        wp.launch(KS.surface_pressure, dim=n,
+                  inputs=[self.x_star, self.v_star, self.dirichlet, self.ratio, nf, cnt, idx, mass, m.rho_ref,
+                          inv_h, alpha, kind, dx_, self._depth_scale, self._r_top, self._r_second, control.frame],
+                  outputs=[self.p_dir], device=dev)
+        wp.launch(KS.assemble_ppe, dim=n,
+                  inputs=[self.x_star, self.rho_star, nf, cnt, idx, self.dirichlet, self.p_dir, state_in.particle_p,
+                          self.rho_rest, self.div_v, self._w_div, self._w_rho, self._rho_near,
+                          mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt],
+                  outputs=[self.diag, self.offd, self.cg.b, self.cg.x], device=dev)
+        self.cg.solve(self.diag, self.offd, cnt, idx)
+        wp.launch(KS.correct, dim=n,
+                  inputs=[state_in.particle_x, state_in.particle_v, self.x_star, self.v_star, self.rho_star,
+                          self.cg.x, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind, self.dt,
+                          self.dirichlet, int(self.config.surface_correction), self.plane_normal],
+                  outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
+                           state_out.particle_p], device=dev)
+        wp.launch(wall_loads, dim=n,
+                  inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.x_star,
+                          self.rho_star, state_out.particle_p, state_out.particle_x, nf, cnt, idx, mass,
+                          m.viscosity, m.rho_ref, inv_h, alpha, kind, self.eta2, self.ref],
+                  outputs=[self.load_rows], device=dev)
+        self.load_reduce(self.load_rows, n)
+        self.steps += 1
+
+    # -- host read-outs ---------------------------------------------------
+    def stable_dt(self, state: State, control: Control) -> float:
+        """Time step [s] from eqs. (25), (26) and a body-force limit (host sync)."""
+        m, cfg = self.model, self.config
+        wp.launch(max_speed_partial, dim=self.nchunks, inputs=[state.particle_v, m.n_fluid, self.nchunks],
+                  outputs=[self.speed_partial], device=self.device)
+        wp.launch(max_partials, dim=1, inputs=[self.speed_partial, self.nchunks], outputs=[self.speed],
+                  device=self.device)
+        vmax = float(self.speed.numpy()[0])
+        dt = cfg.dt_max
+        if vmax > 0.0:
+            dt = min(dt, cfg.cfl * m.spacing / vmax)
+        if m.viscosity > 0.0:
+            dt = min(dt, cfg.viscous_dt_factor * m.spacing**2 / m.viscosity)
+        fm = control.motion
+        L = float(np.max(m.tank.lengths3()))
+        amax = (np.linalg.norm(np.array(fm.gravity)) + np.linalg.norm(np.array(fm.accel))
+                + np.linalg.norm(np.array(fm.omega_dot)) * L + np.linalg.norm(np.array(fm.omega)) ** 2 * L)
+        if amax > 0.0:
+            dt = min(dt, cfg.force_dt_factor * math.sqrt(m.h / amax))
+        return dt
+
+    def loads(self) -> Loads:
+        t = self.load_reduce.total.numpy()
+        mass = t[15]
+        cog = t[12:15] / mass if mass > 0 else np.zeros(3)
+        return Loads(force_pressure=t[0:3].copy(), force_viscous=t[3:6].copy(), moment_pressure=t[6:9].copy(),
+                     moment_viscous=t[9:12].copy(), cog=cog)
+
+    def stats(self) -> dict:
+        s = self.cg.stats()
+        s["neighbour_overflow"] = int(self.overflow.numpy()[0])
+        s["steps"] = self.steps
+        return s
+
+    def free_surface_flags(self) -> np.ndarray:
+        """1 for the fluid particles treated as free surface in the last step."""
+        return self.dirichlet.numpy()[: self.model.n_fluid].copy()
