@@ -177,19 +177,40 @@ class SolverISPH:
 
     def step(self, state_in: State, state_out: State, control: Control, dt: float) -> None:
         """Advance ``state_in`` by ``dt`` [s] into ``state_out`` under ``control``."""
-        m = self.model
-        dev = self.device
-        mass, inv_h, alpha, kind = self._common()
-        dx_ = m.spacing
-        nf = m.n_fluid
-        n = self.n
-        wp.launch(KS.set_scalar, dim=1, inputs=[float(dt)], outputs=[self.dt], device=dev)
+        for _name, phase in self.phases(state_in, state_out, control, dt):
+            phase()
+        self.steps += 1
+
+    def phases(self, state_in: State, state_out: State, control: Control, dt: float):
+        """The step as (name, callable) pairs, in order (benchmarks time them one by one)."""
+        return [
+            ("neighbours", lambda: self._neighbours(state_in, dt)),
+            ("predictor", lambda: self._predict(state_in, control)),
+            ("density", lambda: self._density(control)),
+            ("ppe_assembly", lambda: self._assemble(state_in)),
+            ("cg", lambda: self.cg.solve(self.diag, self.offd, self.nbr_count, self.nbr_index)),
+            ("correction", lambda: self._correct(state_in, state_out)),
+            ("loads", lambda: self._loads(state_in, state_out)),
+        ]
+
+    def _neighbours(self, state_in: State, dt: float) -> None:
+        wp.launch(KS.set_scalar, dim=1, inputs=[float(dt)], outputs=[self.dt], device=self.device)
         self.build_neighbours(state_in.particle_x)
+
+    def _predict(self, state_in: State, control: Control) -> None:
+        m = self.model
+        mass, inv_h, alpha, kind = self._common()
+        wp.launch(KS.predict, dim=self.n,
+                  inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, m.n_fluid,
+                          self.nbr_count, self.nbr_index, mass, m.viscosity, m.rho_ref, inv_h, alpha, kind,
+                          self.eta2, control.frame, self.dt],
+                  outputs=[self.x_star, self.v_star, self.acc_visc], device=self.device)
+
+    def _density(self, control: Control) -> None:
+        """Density and velocity divergence at r*, then free-surface / dry-wall rows."""
+        m, dev, n, nf = self.model, self.device, self.n, self.model.n_fluid
+        mass, inv_h, alpha, kind = self._common()
         cnt, idx = self.nbr_count, self.nbr_index
-        wp.launch(KS.predict, dim=n,
-                  inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, nf, cnt, idx,
-                          mass, m.viscosity, m.rho_ref, inv_h, alpha, kind, self.eta2, control.frame, self.dt],
-                  outputs=[self.x_star, self.v_star, self.acc_visc], device=dev)
         wp.launch(KS.density, dim=n,
                   inputs=[self.x_star, self.v_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind],
                   outputs=[self.rho_star, self.div_v, self.fluid_nbrs], device=dev)
@@ -213,27 +234,38 @@ class SolverISPH:
                       outputs=[self.dirichlet], device=dev)
         wp.launch(KS.surface_pressure, dim=n,
                   inputs=[self.x_star, self.v_star, self.dirichlet, self.ratio, nf, cnt, idx, mass, m.rho_ref,
-                          inv_h, alpha, kind, dx_, self._depth_scale, self._r_top, self._r_second, control.frame],
+                          inv_h, alpha, kind, m.spacing, self._depth_scale, self._r_top, self._r_second,
+                          control.frame],
                   outputs=[self.p_dir], device=dev)
-        wp.launch(KS.assemble_ppe, dim=n,
-                  inputs=[self.x_star, self.rho_star, nf, cnt, idx, self.dirichlet, self.p_dir, state_in.particle_p,
-                          self.rho_rest, self.div_v, self._w_div, self._w_rho, self._rho_near,
-                          mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt],
-                  outputs=[self.diag, self.offd, self.cg.b, self.cg.x], device=dev)
-        self.cg.solve(self.diag, self.offd, cnt, idx)
-        wp.launch(KS.correct, dim=n,
+
+    def _assemble(self, state_in: State) -> None:
+        m = self.model
+        mass, inv_h, alpha, kind = self._common()
+        wp.launch(KS.assemble_ppe, dim=self.n,
+                  inputs=[self.x_star, self.rho_star, m.n_fluid, self.nbr_count, self.nbr_index, self.dirichlet,
+                          self.p_dir, state_in.particle_p, self.rho_rest, self.div_v, self._w_div, self._w_rho,
+                          self._rho_near, mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt],
+                  outputs=[self.diag, self.offd, self.cg.b, self.cg.x], device=self.device)
+
+    def _correct(self, state_in: State, state_out: State) -> None:
+        m = self.model
+        mass, inv_h, alpha, kind = self._common()
+        wp.launch(KS.correct, dim=self.n,
                   inputs=[state_in.particle_x, state_in.particle_v, self.x_star, self.v_star, self.rho_star,
-                          self.cg.x, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind, self.dt,
-                          self.dirichlet, int(self.config.surface_correction), self.plane_normal],
+                          self.cg.x, m.n_fluid, self.nbr_count, self.nbr_index, mass, m.rho_ref, inv_h, alpha,
+                          kind, self.dt, self.dirichlet, int(self.config.surface_correction), self.plane_normal],
                   outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
-                           state_out.particle_p], device=dev)
-        wp.launch(wall_loads, dim=n,
+                           state_out.particle_p], device=self.device)
+
+    def _loads(self, state_in: State, state_out: State) -> None:
+        m = self.model
+        mass, inv_h, alpha, kind = self._common()
+        wp.launch(wall_loads, dim=self.n,
                   inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.x_star,
-                          self.rho_star, state_out.particle_p, state_out.particle_x, nf, cnt, idx, mass,
-                          m.viscosity, m.rho_ref, inv_h, alpha, kind, self.eta2, self.ref],
-                  outputs=[self.load_rows], device=dev)
-        self.load_reduce(self.load_rows, n)
-        self.steps += 1
+                          self.rho_star, state_out.particle_p, state_out.particle_x, m.n_fluid, self.nbr_count,
+                          self.nbr_index, mass, m.viscosity, m.rho_ref, inv_h, alpha, kind, self.eta2, self.ref],
+                  outputs=[self.load_rows], device=self.device)
+        self.load_reduce(self.load_rows, self.n)
 
     # -- host read-outs ---------------------------------------------------
     def stable_dt(self, state: State, control: Control) -> float:
