@@ -1,0 +1,403 @@
+"""The baseline: the same projection-ISPH step in plain numpy / scipy.
+
+This is what a user without warp_isph would write: vectorised numpy over a
+pair list from ``scipy.spatial.cKDTree``, the PPE assembled as a scipy CSR
+matrix and solved with ``scipy.sparse.linalg.cg`` and a Jacobi
+preconditioner, all in float64. It reproduces, pass for pass, the algorithm
+of :mod:`warp_isph.kernels.step` (read there for the equations):
+
+* neighbours: every pair closer than ``2h + neighbour_skin * dx`` at the
+  start-of-step positions (one list serves the predicted positions too);
+* predictor (3)-(5) with the viscous term (24) and the frame's body force;
+* summation density (13) at r*, velocity divergence in difference form;
+* free surface: rho*/rho_rest below the threshold (or div r), dry / inactive
+  wall particles, the second-layer rule; Dirichlet values from the depth
+  below the free surface (``surface_pressure``);
+* PPE (10) with the Laplacian (19) and the mixed source; Dirichlet rows are
+  identity rows, a Dirichlet neighbour's value moves to the right-hand side;
+* Jacobi-PCG to the relative residual ``ppe_tolerance`` (||b - A p|| <=
+  tol ||b|| over all rows), warm-started from the previous pressure;
+* correction (6)-(8) with the symmetric gradient (17);
+* loads on the wall particles (pressure and viscous, equal and opposite).
+
+It takes the particles and constants from a :class:`warp_isph.Model` (and
+the options from a :class:`warp_isph.SolverConfig`), and the wall rest
+densities from ``SolverISPH.rho_rest`` so both codes solve the same system.
+Nothing of Warp runs here.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.spatial import cKDTree
+
+PHASES = ("neighbours", "predictor", "density", "ppe_assembly", "cg", "correction", "loads")
+
+
+# -- kernel (support 2h), float64 -------------------------------------------
+def kernel_alpha(name: str, dim: int, h: float) -> float:
+    if name == "cubic":
+        sigma = {1: 2.0 / 3.0, 2: 10.0 / (7.0 * math.pi), 3: 1.0 / math.pi}[dim]
+    else:
+        sigma = {2: 7.0 / (4.0 * math.pi), 3: 21.0 / (16.0 * math.pi)}[dim]
+    return sigma / h**dim
+
+
+class Kernel:
+    def __init__(self, name: str, dim: int, h: float):
+        self.name = name
+        self.h = h
+        self.inv_h = 1.0 / h
+        self.alpha = kernel_alpha(name, dim, h)
+
+    def w(self, r: np.ndarray) -> np.ndarray:
+        q = r * self.inv_h
+        a = self.alpha
+        if self.name == "wendland":
+            t = np.clip(1.0 - 0.5 * q, 0.0, None)
+            return np.where(q < 2.0, a * t**4 * (2.0 * q + 1.0), 0.0)
+        t = np.clip(2.0 - q, 0.0, None)
+        return np.where(q < 1.0, a * (1.0 - 1.5 * q * q + 0.75 * q**3), np.where(q < 2.0, a * 0.25 * t**3, 0.0))
+
+    def dwdr(self, r: np.ndarray) -> np.ndarray:
+        q = r * self.inv_h
+        c = self.alpha * self.inv_h
+        if self.name == "wendland":
+            t = np.clip(1.0 - 0.5 * q, 0.0, None)
+            return np.where(q < 2.0, c * (-5.0 * q * t**3), 0.0)
+        t = np.clip(2.0 - q, 0.0, None)
+        return np.where(q < 1.0, c * (-3.0 * q + 2.25 * q * q), np.where(q < 2.0, c * (-0.75 * t * t), 0.0))
+
+    def grad(self, rij: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """grad_i W(r_i - r_j) for pair vectors rij (m, 3) and their lengths r."""
+        safe = np.where(r < 1.0e-12, 1.0, r)
+        f = np.where(r < 1.0e-12, 0.0, self.dwdr(r) / safe)
+        return rij * f[:, None]
+
+    def surface_ratios(self, dim: int, dx: float) -> tuple[float, float]:
+        """rho/rho_full of the top and second layer of a lattice under a flat surface."""
+        n = int(math.ceil(2.0 * self.h / dx)) + 1
+        axis = np.arange(-n, n + 1) * dx
+        grids = np.meshgrid(*([axis] * dim), indexing="ij")
+        w = self.w(np.sqrt(sum(g**2 for g in grids)))
+        up = grids[-1]
+        full = w.sum()
+        return float(w[up <= 0.0].sum() / full), float(w[up <= dx + 1e-12 * dx].sum() / full)
+
+
+@dataclass
+class Frame:
+    """Tank-frame motion (tank axes, SI): gravity, origin acceleration, omega, omega_dot."""
+
+    gravity: np.ndarray
+    accel: np.ndarray
+    omega: np.ndarray
+    omega_dot: np.ndarray
+
+    @classmethod
+    def from_control(cls, control) -> "Frame":
+        fm = control.motion
+        return cls(*(np.array(getattr(fm, k), dtype=np.float64) for k in ("gravity", "accel", "omega", "omega_dot")))
+
+    @classmethod
+    def upright(cls, g: float) -> "Frame":
+        z = np.zeros(3)
+        return cls(np.array([0.0, 0.0, -g]), z, z, z)
+
+    def body_force(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        w = self.omega
+        return (self.gravity - self.accel - np.cross(self.omega_dot, x)
+                - np.cross(w, np.cross(w, x)) - 2.0 * np.cross(w, v))
+
+
+def _sum(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Per-particle sums of pair values (scalar or (m, 3))."""
+    if values.ndim == 1:
+        return np.bincount(index, weights=values, minlength=n)
+    return np.stack([np.bincount(index, weights=values[:, c], minlength=n) for c in range(values.shape[1])], axis=1)
+
+
+class BaselineISPH:
+    """numpy/scipy twin of :class:`warp_isph.SolverISPH` (float64, host only).
+
+    State is a dict of numpy arrays ``x, v, rho, p`` (shapes (n, 3), (n, 3),
+    (n,), (n,)); :meth:`step` returns the new state. After a step,
+    ``last`` holds the per-step diagnostics (CG iterations, Dirichlet flags,
+    rho*, loads) and ``timings`` the seconds of each phase.
+    """
+
+    def __init__(self, model, rho_rest: np.ndarray, config=None):
+        if config is None:
+            from warp_isph import SolverConfig
+
+            config = SolverConfig()
+        cfg = config
+        self.cfg = cfg
+        self.model = model
+        self.n = model.n
+        self.nf = model.n_fluid
+        self.dim = model.dim
+        self.dx = model.spacing
+        self.h = model.h
+        self.mass = model.particle_mass
+        self.rho_ref = model.rho_ref
+        self.nu = model.viscosity
+        self.k = Kernel(cfg.kernel, model.dim, model.h)
+        self.eta2 = (0.1 * model.h) ** 2
+        self.radius = 2.0 * model.h + cfg.neighbour_skin * model.spacing
+        self.rho_rest = np.asarray(rho_rest, dtype=np.float64).copy()
+        self.r_top, self.r_second = self.k.surface_ratios(model.dim, model.spacing)
+        self.depth_scale = cfg.surface_depth_scale if cfg.surface_pressure else 0.0
+        self.surface_threshold = cfg.free_surface_threshold or 0.5 * (self.r_top + self.r_second)
+        second = cfg.second_layer_threshold
+        if second is None:
+            second = 0.5 * (self.r_second + 1.0) if cfg.surface_pressure else 0.0
+        self.second_threshold = second
+        src = cfg.ppe_source
+        self.w_div = 0.0 if src == "density" else 1.0
+        self.w_rho = {"density": 1.0, "divergence": 0.0, "mixed": cfg.density_relaxation}[src]
+        self.rho_near = 1.0 if src == "density" else 0.0
+        self.tol = cfg.ppe_tolerance
+        self.maxiter = cfg.ppe_max_iterations
+        normal = np.zeros(3)
+        if model.dim == 2:
+            normal[1 if model.tank.plane == "xz" else 0] = 1.0
+        self.plane_normal = normal
+        # axes the particles spread along (the out-of-plane axis of a 2D tank is constant)
+        self.axes = [0, 1, 2] if model.dim == 3 else [0 if model.tank.plane == "xz" else 1, 2]
+        self.ref = np.asarray(model.tank.reference_point, dtype=np.float64)
+        self.frame = Frame.upright(model.gravity)
+        self.timings = {name: 0.0 for name in PHASES}
+        self.last: dict = {}
+        self.iterations: list[int] = []
+
+    # -- states -------------------------------------------------------------
+    def initial_state(self) -> dict:
+        """Same start as ``model.state()``: positions rounded to float32, at rest, rho = rho_ref, p = 0."""
+        x = self.model.initial_x.astype(np.float32).astype(np.float64)
+        return {"x": x, "v": np.zeros_like(x), "rho": np.full(self.n, self.rho_ref), "p": np.zeros(self.n)}
+
+    @staticmethod
+    def state_from_warp(state) -> dict:
+        d = state.to_numpy()
+        return {"x": d["particle_x"].astype(np.float64), "v": d["particle_v"].astype(np.float64),
+                "rho": d["particle_rho"].astype(np.float64), "p": d["particle_p"].astype(np.float64)}
+
+    def set_control(self, control) -> None:
+        self.frame = Frame.from_control(control)
+
+    # -- time step (host) ----------------------------------------------------
+    def stable_dt(self, state: dict) -> float:
+        cfg = self.cfg
+        vmax = float(np.max(np.linalg.norm(state["v"][: self.nf], axis=1), initial=0.0))
+        dt = cfg.dt_max
+        if vmax > 0.0:
+            dt = min(dt, cfg.cfl * self.dx / vmax)
+        if self.nu > 0.0:
+            dt = min(dt, cfg.viscous_dt_factor * self.dx**2 / self.nu)
+        fr = self.frame
+        L = float(np.max(self.model.tank.lengths3()))
+        amax = (np.linalg.norm(fr.gravity) + np.linalg.norm(fr.accel) + np.linalg.norm(fr.omega_dot) * L
+                + np.linalg.norm(fr.omega) ** 2 * L)
+        if amax > 0.0:
+            dt = min(dt, cfg.force_dt_factor * math.sqrt(self.h / amax))
+        return dt
+
+    # -- the step ------------------------------------------------------------
+    def step(self, state: dict, dt: float) -> dict:
+        out = {}
+        ctx = {"state": state, "dt": float(dt), "out": out}
+        for name in PHASES:
+            t0 = time.perf_counter()
+            getattr(self, "_" + name)(ctx)
+            self.timings[name] = time.perf_counter() - t0
+        return out
+
+    def _neighbours(self, c: dict) -> None:
+        x = c["state"]["x"]
+        tree = cKDTree(x[:, self.axes])
+        pairs = tree.query_pairs(self.radius, output_type="ndarray")
+        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        order = np.argsort(i, kind="stable")
+        c["I"] = i[order].astype(np.int64)
+        c["J"] = j[order].astype(np.int64)
+
+    def _predictor(self, c: dict) -> None:
+        s = c["state"]
+        x, v, rho = s["x"], s["v"], s["rho"]
+        nf, dt = self.nf, c["dt"]
+        a = np.zeros((self.n, 3))
+        if self.nu > 0.0:
+            I, J = c["I"], c["J"]
+            keep = I < nf
+            I, J = I[keep], J[keep]
+            rij = x[I] - x[J]
+            r2 = np.einsum("ij,ij->i", rij, rij)
+            r = np.sqrt(r2)
+            rho_j = np.where(J < nf, rho[J], self.rho_ref)
+            ss = rho[I] + rho_j
+            vj = np.where((J < nf)[:, None], v[J], 0.0)
+            coef = 4.0 * self.mass * self.nu * ss * r * self.k.dwdr(r) / (ss * ss * (r2 + self.eta2))
+            a = _sum(I, coef[:, None] * (v[I] - vj), self.n)
+        xs = x.copy()
+        vs = np.zeros_like(v)
+        us = v[:nf] + (self.frame.body_force(x[:nf], v[:nf]) + a[:nf]) * dt
+        vs[:nf] = us
+        xs[:nf] = x[:nf] + us * dt
+        c["x_star"], c["v_star"], c["acc_visc"] = xs, vs, a
+
+    def _density(self, c: dict) -> None:
+        I, J = c["I"], c["J"]
+        xs, vs = c["x_star"], c["v_star"]
+        n, nf, m = self.n, self.nf, self.mass
+        rij = xs[I] - xs[J]
+        r = np.sqrt(np.einsum("ij,ij->i", rij, rij))
+        w = self.k.w(r)
+        gw = self.k.grad(rij, r)
+        c["rij"], c["r"], c["gw"] = rij, r, gw
+        rho = m * self.k.w(np.zeros(1))[0] + m * _sum(I, w, n)
+        div = _sum(I, np.einsum("ij,ij->i", vs[J] - vs[I], gw), n) * m / self.rho_ref
+        nfl = np.bincount(I, weights=((J < nf) & (w > 0.0)).astype(np.float64), minlength=n) > 0
+        ratio = rho / self.rho_rest
+        # free-surface measure
+        if self.cfg.free_surface == "divergence":
+            rho_pair = np.where(np.arange(n) < nf, rho, self.rho_ref)
+            measure = -_sum(I, m / rho_pair[J] * np.einsum("ij,ij->i", rij, gw), n)
+            threshold = self.cfg.free_surface_threshold * self.dim
+        else:
+            measure, threshold = ratio, self.surface_threshold
+        # classify: fluid by the measure; walls dry (ratio) or without fluid near them or a neighbour wall
+        dirichlet = np.zeros(n, dtype=np.int32)
+        dirichlet[:nf] = measure[:nf] < threshold
+        wall_nbr_active = np.bincount(I, weights=((J >= nf) & nfl[J]).astype(np.float64), minlength=n) > 0
+        active = nfl | wall_nbr_active
+        walls = slice(nf, n)
+        dirichlet[walls] = np.where(ratio[walls] < self.cfg.wall_threshold, 1, np.where(active[walls], 0, 1))
+        # second free-surface layer
+        if self.second_threshold > 0.0:
+            cand = (I < nf) & (J < nf) & (dirichlet[J] == 1)
+            touch = np.bincount(I, weights=cand.astype(np.float64), minlength=n) > 0
+            second = touch & (dirichlet == 0) & (ratio < self.second_threshold)
+            second[nf:] = False
+            dirichlet[second] = 2
+        # Dirichlet values: depth below the free surface times the normal body force
+        p_dir = np.zeros(n)
+        sel = np.nonzero((dirichlet != 0) & (np.arange(n) < nf))[0]
+        if len(sel):
+            depth = self.depth_scale * self.dx * np.clip(
+                0.5 + (ratio[sel] - self.r_top) / (self.r_second - self.r_top), 0.0, 2.0)
+            cvec = _sum(I, gw, n)[sel] * (m / self.rho_ref)
+            lc = np.linalg.norm(cvec, axis=1)
+            ok = lc > 1.0e-6 * self.k.inv_h
+            nrm = -cvec / np.where(ok, lc, 1.0)[:, None]
+            f = self.frame.body_force(xs[sel], vs[sel])
+            val = self.rho_ref * depth * np.maximum(0.0, -np.einsum("ij,ij->i", f, nrm))
+            p_dir[sel] = np.where(ok, val, 0.0)
+        c.update(rho_star=rho, div_v=div, ratio=ratio, dirichlet=dirichlet, p_dir=p_dir, fluid_active=nfl)
+
+    def _ppe_assembly(self, c: dict) -> None:
+        I, J, r = c["I"], c["J"], c["r"]
+        n, nf = self.n, self.nf
+        rho, dirichlet, p_dir = c["rho_star"], c["dirichlet"], c["p_dir"]
+        rho_pair = np.where(np.arange(n) < nf, rho, self.rho_ref)
+        ss = rho_pair[I] + rho_pair[J]
+        wl = -8.0 * self.mass * r * self.k.dwdr(r) / (ss * ss * (r * r + self.eta2))
+        diag = _sum(I, wl, n)
+        dj = dirichlet[J] != 0
+        bd = _sum(I, np.where(dj, wl * p_dir[J], 0.0), n)
+        near = np.bincount(I, weights=(dj & (J < nf) & (wl > 0.0)).astype(np.float64), minlength=n) > 0
+        dt = c["dt"]
+        drho = rho - self.rho_rest
+        if self.rho_near < 1.0:
+            drho = np.where(near, np.maximum(drho, 0.0), drho)
+        b = -self.w_div * c["div_v"] / dt + self.w_rho * drho / (self.rho_ref * dt * dt) + bd
+        dirr = dirichlet != 0
+        b[dirr] = p_dir[dirr]
+        diag[dirr] = 1.0
+        keep = (~dirr[I]) & (~dj) & (wl != 0.0)
+        off = sp.csr_matrix((-wl[keep], (I[keep], J[keep])), shape=(n, n))
+        A = (off + sp.diags(diag)).tocsr()
+        x0 = c["state"]["p"].astype(np.float64).copy()
+        x0[dirr] = p_dir[dirr]
+        c.update(A=A, b=b, diag=diag, x0=x0)
+
+    def _cg(self, c: dict) -> None:
+        it = [0]
+
+        def count(_xk):
+            it[0] += 1
+
+        M = sp.diags(1.0 / c["diag"])
+        p, info = spla.cg(c["A"], c["b"], x0=c["x0"], rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=M,
+                          callback=count)
+        c["p"] = p
+        c["cg_iterations"] = it[0]
+        c["cg_info"] = info
+        self.iterations.append(it[0])
+
+    def _correction(self, c: dict) -> None:
+        I, J, gw, rij = c["I"], c["J"], c["gw"], c["rij"]
+        s = c["state"]
+        n, nf, m, dt = self.n, self.nf, self.mass, c["dt"]
+        rho, p = c["rho_star"], c["p"]
+        rho_pair = np.where(np.arange(n) < nf, rho, self.rho_ref)
+        coef = p[I] / rho[I] ** 2 + p[J] / rho_pair[J] ** 2
+        a = -m * _sum(I, coef[:, None] * gw, n)
+        if self.cfg.surface_correction:
+            vol = m / rho_pair[J]
+            g = _sum(I, (vol * (p[J] - p[I]))[:, None] * gw, n)
+            mm = np.broadcast_to(np.outer(self.plane_normal, self.plane_normal), (n, 3, 3)).copy()
+            outer = (vol[:, None, None] * gw[:, :, None] * rij[:, None, :]).reshape(-1, 9)
+            mm -= _sum(I, outer, n).reshape(n, 3, 3)
+            sel = (c["dirichlet"] != 0) & (np.arange(n) < nf)
+            sel &= np.abs(np.linalg.det(mm)) > 0.05
+            if np.any(sel):
+                a[sel] = -np.linalg.solve(mm[sel], g[sel][:, :, None])[:, :, 0] / rho[sel][:, None]
+        x_new = s["x"].copy()
+        v_new = np.zeros_like(s["v"])
+        vn = c["v_star"][:nf] + a[:nf] * dt
+        v_new[:nf] = vn
+        x_new[:nf] = s["x"][:nf] + 0.5 * (s["v"][:nf] + vn) * dt
+        out = c["out"]
+        out.update(x=x_new, v=v_new, rho=rho.copy(), p=p.copy())
+
+    def _loads(self, c: dict) -> None:
+        I, J = c["I"], c["J"]
+        s, out = c["state"], c["out"]
+        n, nf, m = self.n, self.nf, self.mass
+        sel = (I >= nf) & (J < nf)
+        Iw, Jf = I[sel], J[sel]
+        p, rho = out["p"], c["rho_star"]
+        rij = s["x"][Iw] - c["x_star"][Jf]
+        r = np.sqrt(np.einsum("ij,ij->i", rij, rij))
+        coef = m * m * (p[Iw] / self.rho_ref**2 + p[Jf] / rho[Jf] ** 2)
+        fp = -_sum(Iw, coef[:, None] * self.k.grad(rij, r), n)
+        fv = np.zeros((n, 3))
+        if self.nu > 0.0:
+            r0 = s["x"][Iw] - s["x"][Jf]
+            r2 = np.einsum("ij,ij->i", r0, r0)
+            rr = np.sqrt(r2)
+            ss = s["rho"][Jf] + self.rho_ref
+            cv = 4.0 * m * self.nu * ss * rr * self.k.dwdr(rr) / (ss * ss * (r2 + self.eta2))
+            fv = -_sum(Iw, (m * cv)[:, None] * s["v"][Jf], n)
+        arm = s["x"] - self.ref
+        xf = out["x"][:nf]
+        self.last_loads = {
+            "force_pressure": fp.sum(axis=0), "force_viscous": fv.sum(axis=0),
+            "moment_pressure": np.cross(arm, fp).sum(axis=0), "moment_viscous": np.cross(arm, fv).sum(axis=0),
+            "cog": xf.mean(axis=0),
+        }
+        self.last = {k: c[k] for k in ("rho_star", "ratio", "dirichlet", "p_dir", "cg_iterations", "cg_info")}
+        self.last["n_pairs"] = len(I)
+
+    # -- diagnostics ---------------------------------------------------------
+    def nbytes(self, state: dict) -> int:
+        """Bytes of the state arrays (the per-step temporaries are counted by the RSS peak)."""
+        return int(sum(a.nbytes for a in state.values()))

@@ -1,0 +1,103 @@
+"""Post-processing: period fits and linear / third-order sloshing theory (numpy only)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def linear_period(L: float, h: float, g: float = 9.81, mode: int = 1) -> float:
+    """First-order natural period of mode n in a rectangular tank [s]."""
+    k = mode * math.pi / L
+    return 2.0 * math.pi / math.sqrt(g * k * math.tanh(k * h))
+
+
+def third_order_period(L: float, h: float, a: float, g: float = 9.81) -> float:
+    """Tadjbakhsh & Keller (1960) third-order period of the first mode, amplitude a [m]."""
+    k = math.pi / L
+    w0 = math.sqrt(math.tanh(k * h))
+    w2 = (9.0 * w0**-7 - 12.0 * w0**-3 - 3.0 * w0 - 2.0 * w0**5) / 32.0
+    eps = k * a
+    w = w0 + 0.5 * eps**2 * w2             # in units with k = g = 1
+    return 2.0 * math.pi / (w * math.sqrt(g * k))
+
+
+def _design(t, omega, gamma):
+    e = np.exp(-gamma * t)
+    return np.stack([np.ones_like(t), e * np.cos(omega * t), e * np.sin(omega * t),
+                     np.cos(2 * omega * t), np.sin(2 * omega * t)], axis=1)
+
+
+def _residual(t, y, omega, gamma):
+    A = _design(t, omega, gamma)
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    r = y - A @ coef
+    return float(r @ r), coef
+
+
+def fit_damped_harmonic(t: np.ndarray, y: np.ndarray, period_guess: float | None = None) -> dict:
+    """Least-squares fit of y = c0 + e^(-gamma t)(a cos wt + b sin wt) + second harmonic.
+
+    Variable projection: the linear coefficients are solved exactly for each
+    (omega, gamma); those two are found by a grid search and Nelder-Mead.
+    Returns period [s], decay rate gamma [1/s], amplitude ratio per period
+    exp(-gamma T), first-harmonic amplitude at t = 0, offset, rms residual.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(y)
+    t, y = t[ok], y[ok]
+    if len(t) < 8:
+        raise ValueError("too few samples to fit a period")
+    if period_guess is None:
+        f = np.fft.rfftfreq(len(t), d=float(np.mean(np.diff(t))))
+        spec = np.abs(np.fft.rfft(y - y.mean()))
+        period_guess = 1.0 / f[1 + int(np.argmax(spec[1:]))]
+    w0 = 2.0 * math.pi / period_guess
+    best = None
+    for w in np.linspace(0.8 * w0, 1.2 * w0, 81):
+        for g in (0.0, 0.05 * w0 / (2 * math.pi), 0.2 * w0 / (2 * math.pi)):
+            val, _ = _residual(t, y, w, g)
+            if best is None or val < best[0]:
+                best = (val, w, g)
+    # Nelder-Mead on (omega, gamma)
+    simplex = [np.array([best[1], best[2]]), np.array([best[1] * 1.002, best[2]]),
+               np.array([best[1], best[2] + 0.01 * w0])]
+    fval = [_residual(t, y, *p)[0] for p in simplex]
+    for _ in range(400):
+        order = np.argsort(fval)
+        simplex = [simplex[i] for i in order]
+        fval = [fval[i] for i in order]
+        centroid = 0.5 * (simplex[0] + simplex[1])
+        xr = centroid + (centroid - simplex[2])
+        fr = _residual(t, y, *xr)[0]
+        if fr < fval[0]:
+            xe = centroid + 2.0 * (centroid - simplex[2])
+            fe = _residual(t, y, *xe)[0]
+            simplex[2], fval[2] = (xe, fe) if fe < fr else (xr, fr)
+        elif fr < fval[1]:
+            simplex[2], fval[2] = xr, fr
+        else:
+            xc = centroid + 0.5 * (simplex[2] - centroid)
+            fc = _residual(t, y, *xc)[0]
+            if fc < fval[2]:
+                simplex[2], fval[2] = xc, fc
+            else:
+                for i in (1, 2):
+                    simplex[i] = simplex[0] + 0.5 * (simplex[i] - simplex[0])
+                    fval[i] = _residual(t, y, *simplex[i])[0]
+        if abs(fval[2] - fval[0]) <= 1e-14 * max(1.0, fval[0]) and np.linalg.norm(simplex[2] - simplex[0]) < 1e-10 * w0:
+            break
+    omega, gamma = simplex[int(np.argmin(fval))]
+    val, coef = _residual(t, y, omega, gamma)
+    period = 2.0 * math.pi / omega
+    return {
+        "period": float(period),
+        "decay_rate": float(gamma),
+        "amplitude_ratio_per_period": float(math.exp(-gamma * period)),
+        "amplitude": float(math.hypot(coef[1], coef[2])),
+        "offset": float(coef[0]),
+        "rms_residual": float(math.sqrt(val / len(t))),
+        "samples": int(len(t)),
+    }
