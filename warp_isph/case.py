@@ -41,14 +41,13 @@ class Key:
 
 
 def _solver_keys() -> dict[str, Key]:
+    from .config import CHOICES
+
     out = {}
     for f in dataclasses.fields(SolverConfig):
         default = f.default
-        if f.name in ("kernel", "ppe_source", "free_surface"):
-            from .config import FREE_SURFACE_CRITERIA, PPE_SOURCES
-            from .sph import KERNELS
-            choices = {"kernel": KERNELS, "ppe_source": PPE_SOURCES, "free_surface": FREE_SURFACE_CRITERIA}[f.name]
-            out[f.name] = Key("str", default, choices=choices)
+        if isinstance(default, str):
+            out[f.name] = Key("str", default, choices=CHOICES[f.name])
         elif isinstance(default, bool):
             out[f.name] = Key("bool", default)
         elif isinstance(default, int):

@@ -10,6 +10,9 @@ from .sph import KERNELS
 
 FREE_SURFACE_CRITERIA = ("density", "divergence")
 PPE_SOURCES = ("density", "divergence", "mixed")
+POSITION_UPDATES = ("trapezoidal", "symplectic")
+CHOICES = {"kernel": KERNELS, "ppe_source": PPE_SOURCES, "free_surface": FREE_SURFACE_CRITERIA,
+           "position_update": POSITION_UPDATES}
 
 
 @dataclass(kw_only=True)
@@ -64,6 +67,7 @@ class SolverConfig:
     free_surface_threshold: float | None = None
     wall_threshold: float = 0.95
     surface_correction: bool = False
+    position_update: str = "trapezoidal"
     surface_pressure: bool = True
     second_layer_threshold: float | None = None
     surface_depth_scale: float = 1.0
@@ -84,6 +88,9 @@ class SolverConfig:
             raise CaseError(f"ppe_source = {self.ppe_source!r} is not known; allowed: {', '.join(PPE_SOURCES)}")
         if not 0.0 <= self.density_relaxation <= 1.0:
             raise CaseError(f"density_relaxation must be in [0, 1] (got {self.density_relaxation})")
+        if self.position_update not in POSITION_UPDATES:
+            raise CaseError(f"position_update = {self.position_update!r} is not known; "
+                            f"allowed: {', '.join(POSITION_UPDATES)}")
         if self.free_surface not in FREE_SURFACE_CRITERIA:
             raise CaseError(f"free_surface = {self.free_surface!r} is not known; "
                             f"allowed: {', '.join(FREE_SURFACE_CRITERIA)}")

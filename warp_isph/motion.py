@@ -42,7 +42,7 @@ What the solver needs (tank axes), derived analytically from the pose and its
 first and second time derivatives (no finite differences):
 
 * angular velocity ``omega = E(phi, theta) d(phi, theta, psi)/dt`` with the
-  kinematic matrix of the z-y-x angles (Fossen 2011, eq. 2.28 inverted)::
+  kinematic matrix of the z-y-x angles (the inverse of Fossen's T(Theta))::
 
       E = [[1,        0,            -sin(theta)],
            [0,  cos(phi),  cos(theta) sin(phi)],
@@ -147,7 +147,7 @@ def _vec6(values, name: str) -> np.ndarray:
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MotionSample:
     """The tank's motion at one instant.
 
@@ -672,7 +672,7 @@ def moment_about(moment, force, from_point, to_point) -> np.ndarray:
     return np.asarray(moment, dtype=np.float64) + np.cross(arm, np.asarray(force, dtype=np.float64))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EarthLoads:
     """Force [N] and moment [N m] (2D: per metre) of the liquid on the tank, earth
     axes (z up), moment about ``point`` (its earth position [m])."""

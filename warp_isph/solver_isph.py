@@ -129,10 +129,21 @@ class SolverISPH:
         if model.dim == 2:
             normal[1 if model.tank.plane == "xz" else 0] = 1.0
         self.plane_normal = wp.vec3(*normal)
+        self.pin = self._pressure_pin()
         self.steps = 0
         self.rho_rest = self._rest_density()
         ref = np.asarray(model.tank.reference_point, dtype=np.float32)
         self.ref = wp.vec3(*ref)
+
+    def _pressure_pin(self) -> int:
+        """Fluid particle held at p = 0 when the liquid fills a closed tank (-1 otherwise):
+        the one nearest the top of the tank's vertical axis."""
+        m = self.model
+        if not m.tank.closed or m.still_water_level < m.tank.height - 0.5 * m.spacing:
+            return -1
+        x = m.initial_x[: m.n_fluid]
+        top = np.array([0.0, 0.0, m.tank.height])
+        return int(np.argmin(np.sum((x - top) ** 2, axis=1)))
 
     def _rest_density(self) -> wp.array:
         """Density of every particle in the resting, completely filled tank.
@@ -226,7 +237,7 @@ class SolverISPH:
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
                   inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, threshold,
-                          self.config.wall_threshold],
+                          self.config.wall_threshold, self.pin],
                   outputs=[self.dirichlet], device=dev)
         if self._second_threshold > 0.0:
             wp.launch(KS.classify_near_surface, dim=n,
@@ -253,7 +264,8 @@ class SolverISPH:
         wp.launch(KS.correct, dim=self.n,
                   inputs=[state_in.particle_x, state_in.particle_v, self.x_star, self.v_star, self.rho_star,
                           self.cg.x, m.n_fluid, self.nbr_count, self.nbr_index, mass, m.rho_ref, inv_h, alpha,
-                          kind, self.dt, self.dirichlet, int(self.config.surface_correction), self.plane_normal],
+                          kind, self.dt, self.dirichlet, int(self.config.surface_correction), self.plane_normal,
+                          1.0 if self.config.position_update == "symplectic" else 0.0],
                   outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
                            state_out.particle_p], device=self.device)
 

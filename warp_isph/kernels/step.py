@@ -145,11 +145,14 @@ def classify(
     nbr_index: wp.array2d(dtype=wp.int32),
     threshold: float,
     density_threshold: float,
+    pin: int,
     dirichlet: wp.array(dtype=wp.int32),
 ):
     """Dirichlet (p = 0) rows: free-surface fluid and dry wall particles.
 
     Fluid: ``surface_measure[i] < threshold`` (rho*/rho_rest, or div r / dim).
+    ``pin`` (a fluid index, or -1) is held at p = 0 (flag 3): the pressure
+    reference of a completely filled tank, whose PPE has no other Dirichlet row.
     Wall: p = 0 where rho*/rho_rest < density_threshold (the liquid has left
     part of its support, as at a free surface), or where neither it nor a wall
     particle next to it has a fluid neighbour inside the kernel support.
@@ -159,6 +162,8 @@ def classify(
         flag = 0
         if surface_measure[i] < threshold:
             flag = 1
+        if i == pin:
+            flag = 3
         dirichlet[i] = wp.int32(flag)
         return
     if ratio[i] < density_threshold:
@@ -235,7 +240,7 @@ def surface_pressure(
     particles. Dry wall particles get p = 0.
     """
     i = wp.tid()
-    if dirichlet[i] == 0 or i >= n_fluid:
+    if dirichlet[i] == 0 or dirichlet[i] == 3 or i >= n_fluid:
         p_dir[i] = 0.0
         return
     depth = depth_scale * spacing * wp.clamp(0.5 + (ratio[i] - r_top) / (r_second - r_top), 0.0, 2.0)
@@ -360,6 +365,7 @@ def correct(
     dirichlet: wp.array(dtype=wp.int32),
     surface_correction: int,
     plane_normal: wp.vec3,
+    position_update: float,
     x_out: wp.array(dtype=wp.vec3),
     v_out: wp.array(dtype=wp.vec3),
     rho_out: wp.array(dtype=float),
@@ -404,7 +410,7 @@ def correct(
             a = -(wp.inverse(mm) @ g) / rho_i
     vn = v_star[i] + a * dt[0]
     v_out[i] = vn
-    x_out[i] = x[i] + 0.5 * (v[i] + vn) * dt[0]
+    x_out[i] = x[i] + (0.5 * (1.0 - position_update) * v[i] + (0.5 + 0.5 * position_update) * vn) * dt[0]
 
 
 @wp.kernel
