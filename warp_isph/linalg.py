@@ -31,14 +31,19 @@ class Reducer:
 class JacobiPCG:
     """Preconditioned CG on the fixed-width matrix (diag, offd, nbr_count, nbr_index).
 
-    Warm-started from ``x`` on entry; the solution is left in ``x``. The loop
-    runs in :func:`wp.capture_while`, so on CUDA it can live inside a graph;
-    convergence is tested on the device after every iteration.
+    Warm-started from ``x`` on entry; the solution is left in ``x``. On CUDA
+    the loop runs in :func:`wp.capture_while` (one launch per pass, dot
+    products by deterministic two-level reductions), so it can live inside a
+    CUDA graph; convergence is tested on the device after every iteration.
+    On the CPU (``serial``) the whole solve is one single-thread launch.
     """
 
-    def __init__(self, n: int, nchunks: int, device, tolerance: float, max_iterations: int):
+    def __init__(self, n: int, nchunks: int, device, tolerance: float, max_iterations: int,
+                 serial: bool | None = None):
         self.n = n
         self.device = device
+        # CPU: the whole solve in one single-thread launch; CUDA: one launch per pass
+        self.serial = wp.get_device(device).is_cpu if serial is None else serial
         f64 = wp.float64
         self.x = wp.zeros(n, dtype=f64, device=device)
         self.b = wp.zeros(n, dtype=f64, device=device)
@@ -74,6 +79,10 @@ class JacobiPCG:
 
     def solve(self, diag, offd, count, index) -> None:
         dev = self.device
+        if self.serial:
+            wp.launch(K.cg_solve_serial, dim=1, inputs=[diag, offd, count, index, self.b, self.n],
+                      outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags], device=dev)
+            return
         wp.launch(K.cg_init, dim=self.n, inputs=[diag, offd, count, index, self.b, self.x],
                   outputs=[self.r, self.z, self.p, self.prod], device=dev)
         tot = self.reduce(self.prod, self.n, 3)

@@ -177,3 +177,84 @@ def cg_finish(flags: wp.array(dtype=wp.int32)):
     flags[ITER_SUM] = flags[ITER_SUM] + it
     flags[ITER_MAX] = wp.max(flags[ITER_MAX], it)
     flags[SOLVES] = flags[SOLVES] + 1
+
+
+@wp.kernel
+def cg_solve_serial(
+    diag: wp.array(dtype=wp.float64),
+    offd: wp.array2d(dtype=wp.float64),
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    b: wp.array(dtype=wp.float64),
+    n: int,
+    x: wp.array(dtype=wp.float64),
+    r: wp.array(dtype=wp.float64),
+    z: wp.array(dtype=wp.float64),
+    p: wp.array(dtype=wp.float64),
+    q: wp.array(dtype=wp.float64),
+    sc: wp.array(dtype=wp.float64),
+    flags: wp.array(dtype=wp.int32),
+):
+    """The whole Jacobi-PCG solve in one launch of one thread (the CPU fast path).
+
+    Warp runs CPU kernels on one thread anyway; doing every iteration inside
+    a single launch removes the ~7 launches per iteration of the parallel
+    version. Same arithmetic, same stopping rule, same statistics.
+    """
+    rz = wp.float64(0.0)
+    rr = wp.float64(0.0)
+    bb = wp.float64(0.0)
+    for i in range(n):
+        ri = b[i] - row_product(i, diag, offd, nbr_count, nbr_index, x)
+        zi = ri / diag[i]
+        r[i] = ri
+        z[i] = zi
+        p[i] = zi
+        rz += ri * zi
+        rr += ri * ri
+        bb += b[i] * b[i]
+    tol2 = sc[TOL2]
+    maxit = flags[MAXIT]
+    it = int(0)
+    done = rr <= tol2 * bb or rr == wp.float64(0.0)
+    while not done:
+        pq = wp.float64(0.0)
+        for i in range(n):
+            qi = row_product(i, diag, offd, nbr_count, nbr_index, p)
+            q[i] = qi
+            pq += p[i] * qi
+        a = wp.float64(0.0)
+        if pq > wp.float64(0.0):
+            a = rz / pq
+        rz_new = wp.float64(0.0)
+        rr = wp.float64(0.0)
+        for i in range(n):
+            x[i] = x[i] + a * p[i]
+            ri = r[i] - a * q[i]
+            zi = ri / diag[i]
+            r[i] = ri
+            z[i] = zi
+            rz_new += ri * zi
+            rr += ri * ri
+        beta = wp.float64(0.0)
+        if rz != wp.float64(0.0):
+            beta = rz_new / rz
+        rz = rz_new
+        it += 1
+        if rr <= tol2 * bb:
+            done = True
+        elif it >= maxit:
+            done = True
+            flags[FAILURES] = flags[FAILURES] + 1
+        else:
+            for i in range(n):
+                p[i] = z[i] + beta * p[i]
+    sc[RZ] = rz
+    sc[RR] = rr
+    sc[BB] = bb
+    flags[ITER] = it
+    flags[DONE] = 1
+    flags[COND] = 0
+    flags[ITER_SUM] = flags[ITER_SUM] + it
+    flags[ITER_MAX] = wp.max(flags[ITER_MAX], it)
+    flags[SOLVES] = flags[SOLVES] + 1
