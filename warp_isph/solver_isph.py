@@ -106,11 +106,6 @@ class SolverISPH:
         self.p_dir = z(float)
         self._depth_scale = cfg.surface_depth_scale if cfg.surface_pressure else 0.0
         self._r_top, self._r_second = lattice_surface_ratios(cfg.kernel, model.dim, h, dx)
-        self._surface_threshold = cfg.free_surface_threshold or 0.5 * (self._r_top + self._r_second)
-        second = cfg.second_layer_threshold
-        if second is None:
-            second = 0.5 * (self._r_second + 1.0) if cfg.surface_pressure else 0.0
-        self._second_threshold = second
         src = cfg.ppe_source
         self._w_div = 0.0 if src == "density" else 1.0
         self._w_rho = {"density": 1.0, "divergence": 0.0, "mixed": cfg.density_relaxation}[src]
@@ -130,6 +125,15 @@ class SolverISPH:
             normal[1 if model.tank.plane == "xz" else 0] = 1.0
         self.plane_normal = wp.vec3(*normal)
         self.pin = self._pressure_pin()
+        self._surface_threshold = cfg.free_surface_threshold or 0.5 * (self._r_top + self._r_second)
+        second = cfg.second_layer_threshold
+        if second is None:
+            second = 0.5 * (self._r_second + 1.0) if cfg.surface_pressure else 0.0
+        self._second_threshold = second
+        if self.pin >= 0:
+            # a completely filled closed tank has no free surface: only the pin is a p = 0 row
+            self._surface_threshold = -1.0
+            self._second_threshold = 0.0
         self.steps = 0
         self.rho_rest = self._rest_density()
         ref = np.asarray(model.tank.reference_point, dtype=np.float32)
@@ -214,7 +218,7 @@ class SolverISPH:
         wp.launch(KS.predict, dim=self.n,
                   inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, m.n_fluid,
                           self.nbr_count, self.nbr_index, mass, m.viscosity, m.rho_ref, inv_h, alpha, kind,
-                          self.eta2, control.frame, self.dt],
+                          self.eta2, control.frame, self.dt, self.plane_normal],
                   outputs=[self.x_star, self.v_star, self.acc_visc], device=self.device)
 
     def _density(self, control: Control) -> None:
@@ -233,7 +237,7 @@ class SolverISPH:
             wp.launch(KS.div_position, dim=n,
                       inputs=[self.x_star, self.rho_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind],
                       outputs=[self.surface_measure], device=dev)
-            threshold = self.config.free_surface_threshold * m.dim
+            threshold = self.config.free_surface_threshold * m.dim if self.pin < 0 else -1.0
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
                   inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, threshold,

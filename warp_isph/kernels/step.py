@@ -36,11 +36,15 @@ def predict(
     eta2: float,
     frame: wp.array(dtype=FrameMotion),
     dt: wp.array(dtype=float),
+    plane_normal: wp.vec3,
     x_star: wp.array(dtype=wp.vec3),
     v_star: wp.array(dtype=wp.vec3),
     acc_visc: wp.array(dtype=wp.vec3),
 ):
-    """Eqs. (3)-(5): u* = u + (f + nu lap u) dt, r* = r + u* dt, viscous term (24)."""
+    """Eqs. (3)-(5): u* = u + (f + nu lap u) dt, r* = r + u* dt, viscous term (24).
+
+    In 2D the body force's component along ``plane_normal`` (the out-of-plane
+    axis) is dropped: a 2D section has no out-of-plane motion."""
     i = wp.tid()
     if i >= n_fluid:
         x_star[i] = x[i]
@@ -65,7 +69,9 @@ def predict(
             coef = 4.0 * mass * nu * s * r * kernel_dwdr(r, inv_h, alpha, kind) / (s * s * (r2 + eta2))
             a += coef * (vi - vj)
     acc_visc[i] = a
-    us = vi + (body_force(frame[0], xi, vi) + a) * dt[0]
+    f = body_force(frame[0], xi, vi) + a
+    f = f - wp.dot(f, plane_normal) * plane_normal
+    us = vi + f * dt[0]
     v_star[i] = us
     x_star[i] = xi + us * dt[0]
 
