@@ -75,7 +75,7 @@ class SolverConfig:
     ppe_max_iterations: int = 2000
     cfl: float = 0.1
     viscous_dt_factor: float = 0.1
-    force_dt_factor: float = 0.25
+    force_dt_factor: float = 0.1
     dt_max: float = 1.0e-2
     neighbour_skin: float = 0.3
     max_neighbours: int = 0

@@ -125,15 +125,25 @@ class SolverISPH:
             normal[1 if model.tank.plane == "xz" else 0] = 1.0
         self.plane_normal = wp.vec3(*normal)
         self.pin = self._pressure_pin()
+        # head of the roof's wall layers above the pinned top particle [Pa]
+        self.pin_value = model.rho_ref * model.gravity * (model.wall_layers + 0.5) * dx
         self._surface_threshold = cfg.free_surface_threshold or 0.5 * (self._r_top + self._r_second)
         second = cfg.second_layer_threshold
         if second is None:
             second = 0.5 * (self._r_second + 1.0) if cfg.surface_pressure else 0.0
         self._second_threshold = second
+        self._wall_threshold = cfg.wall_threshold
         if self.pin >= 0:
-            # a completely filled closed tank has no free surface: only the pin is a p = 0 row
+            # A completely filled closed tank has no free surface and no Dirichlet row: its PPE
+            # is singular (constant null space). The right-hand side is made consistent
+            # (zero mean) and the free constant fixed by p(pin) = pin_value, a positive head
+            # that keeps the pressure positive up to the roof.
             self._surface_threshold = -1.0
             self._second_threshold = 0.0
+            self._wall_threshold = -1.0
+        self._rhs_rows = z(wp.float64, (n, 2))
+        self._rhs_reduce = Reducer(2, nchunks, dev)
+        self._shift = z(wp.float64, 1)
         self.steps = 0
         self.rho_rest = self._rest_density()
         ref = np.asarray(model.tank.reference_point, dtype=np.float32)
@@ -203,7 +213,7 @@ class SolverISPH:
             ("predictor", lambda: self._predict(state_in, control)),
             ("density", lambda: self._density(control)),
             ("ppe_assembly", lambda: self._assemble(state_in)),
-            ("cg", lambda: self.cg.solve(self.diag, self.offd, self.nbr_count, self.nbr_index)),
+            ("cg", self._solve),
             ("correction", lambda: self._correct(state_in, state_out)),
             ("loads", lambda: self._loads(state_in, state_out)),
         ]
@@ -241,7 +251,7 @@ class SolverISPH:
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
                   inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, threshold,
-                          self.config.wall_threshold, self.pin],
+                          self._wall_threshold],
                   outputs=[self.dirichlet], device=dev)
         if self._second_threshold > 0.0:
             wp.launch(KS.classify_near_surface, dim=n,
@@ -261,6 +271,19 @@ class SolverISPH:
                           self.p_dir, state_in.particle_p, self.rho_rest, self.div_v, self._w_div, self._w_rho,
                           self._rho_near, mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt],
                   outputs=[self.diag, self.offd, self.cg.b, self.cg.x], device=self.device)
+
+    def _solve(self) -> None:
+        dev = self.device
+        if self.pin >= 0:
+            wp.launch(KS.rhs_rows, dim=self.n, inputs=[self.cg.b, self.dirichlet], outputs=[self._rhs_rows],
+                      device=dev)
+            total = self._rhs_reduce(self._rhs_rows, self.n)
+            wp.launch(KS.rhs_remove_mean, dim=self.n, inputs=[self.cg.b, self.dirichlet, total], device=dev)
+        self.cg.solve(self.diag, self.offd, self.nbr_count, self.nbr_index)
+        if self.pin >= 0:
+            wp.launch(KS.pressure_reference, dim=1, inputs=[self.cg.x, self.pin, self.pin_value],
+                      outputs=[self._shift], device=dev)
+            wp.launch(KS.pressure_shift, dim=self.n, inputs=[self.cg.x, self.dirichlet, self._shift], device=dev)
 
     def _correct(self, state_in: State, state_out: State) -> None:
         m = self.model

@@ -151,25 +151,21 @@ def classify(
     nbr_index: wp.array2d(dtype=wp.int32),
     threshold: float,
     density_threshold: float,
-    pin: int,
     dirichlet: wp.array(dtype=wp.int32),
 ):
     """Dirichlet (p = 0) rows: free-surface fluid and dry wall particles.
 
     Fluid: ``surface_measure[i] < threshold`` (rho*/rho_rest, or div r / dim).
-    ``pin`` (a fluid index, or -1) is held at p = 0 (flag 3): the pressure
-    reference of a completely filled tank, whose PPE has no other Dirichlet row.
     Wall: p = 0 where rho*/rho_rest < density_threshold (the liquid has left
-    part of its support, as at a free surface), or where neither it nor a wall
-    particle next to it has a fluid neighbour inside the kernel support.
+    part of its support, as at a free surface; flag 1). A wall particle that
+    neither has a fluid neighbour inside the kernel support nor is next to one
+    that has is out of the problem (flag 4): it takes no part in the PPE.
     """
     i = wp.tid()
     if i < n_fluid:
         flag = 0
         if surface_measure[i] < threshold:
             flag = 1
-        if i == pin:
-            flag = 3
         dirichlet[i] = wp.int32(flag)
         return
     if ratio[i] < density_threshold:
@@ -184,7 +180,7 @@ def classify(
     if active:
         dirichlet[i] = wp.int32(0)
     else:
-        dirichlet[i] = wp.int32(1)
+        dirichlet[i] = wp.int32(4)
 
 
 @wp.kernel
@@ -246,7 +242,7 @@ def surface_pressure(
     particles. Dry wall particles get p = 0.
     """
     i = wp.tid()
-    if dirichlet[i] == 0 or dirichlet[i] == 3 or i >= n_fluid:
+    if dirichlet[i] == 0 or i >= n_fluid:
         p_dir[i] = 0.0
         return
     depth = depth_scale * spacing * wp.clamp(0.5 + (ratio[i] - r_top) / (r_second - r_top), 0.0, 2.0)
@@ -314,6 +310,7 @@ def assemble_ppe(
     a compression (rho* > rho_rest) in the density term: their summation
     density is cut by the surface, which would otherwise read as suction.
     Dirichlet rows: identity with b = p_dir (see :func:`surface_pressure`).
+    Wall particles out of the problem (flag 4) are left out of every row.
     """
     i = wp.tid()
     count = nbr_count[i]
@@ -331,6 +328,9 @@ def assemble_ppe(
     near = float(1.0)
     for k in range(count):
         j = nbr_index[i, k]
+        if dirichlet[j] == 4:
+            offd[i, k] = wp.float64(0.0)
+            continue
         rij = xi - x[j]
         w = laplacian_weight(rij, rho_i, pair_density(j, n_fluid, rho, rho_ref), mass, inv_h, alpha, kind, eta2)
         d += w
@@ -422,3 +422,38 @@ def correct(
 @wp.kernel
 def set_scalar(value: float, out: wp.array(dtype=float)):
     out[0] = value
+
+
+@wp.kernel
+def rhs_rows(b: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32), out: wp.array2d(dtype=wp.float64)):
+    i = wp.tid()
+    if dirichlet[i] == 0:
+        out[i, 0] = b[i]
+        out[i, 1] = wp.float64(1.0)
+    else:
+        out[i, 0] = wp.float64(0.0)
+        out[i, 1] = wp.float64(0.0)
+
+
+@wp.kernel
+def rhs_remove_mean(b: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32),
+                    total: wp.array(dtype=wp.float64)):
+    """Make the PPE of a completely filled closed tank (no Dirichlet row, so
+    singular with the constant null space) consistent: sum_i b_i = 0."""
+    i = wp.tid()
+    if dirichlet[i] == 0 and total[1] > wp.float64(0.0):
+        b[i] = b[i] - total[0] / total[1]
+
+
+@wp.kernel
+def pressure_reference(x: wp.array(dtype=wp.float64), pin: int, value: float, out: wp.array(dtype=wp.float64)):
+    out[0] = wp.float64(value) - x[pin]
+
+
+@wp.kernel
+def pressure_shift(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32),
+                   shift: wp.array(dtype=wp.float64)):
+    """Fix the free constant of a full tank's pressure: p(pin) = the pin value."""
+    i = wp.tid()
+    if dirichlet[i] == 0:
+        x[i] = x[i] + shift[0]
