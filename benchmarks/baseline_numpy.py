@@ -126,11 +126,17 @@ def _sum(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
 class BaselineISPH:
     """numpy/scipy twin of :class:`warp_isph.SolverISPH` (float64, host only).
 
+    Dirichlet flags as in the solver: 0 = PPE row, 1 = free surface or dry
+    wall, 2 = second free-surface layer, 4 = wall particle out of the problem
+    (left out of every row).
+
     State is a dict of numpy arrays ``x, v, rho, p`` (shapes (n, 3), (n, 3),
     (n,), (n,)); :meth:`step` returns the new state. After a step,
     ``last`` holds the per-step diagnostics (CG iterations, Dirichlet flags,
     rho*, loads) and ``timings`` the seconds of each phase.
     """
+
+    OUT_OF_PROBLEM = 4
 
     def __init__(self, model, rho_rest: np.ndarray, config=None):
         if config is None:
@@ -155,10 +161,20 @@ class BaselineISPH:
         self.r_top, self.r_second = self.k.surface_ratios(model.dim, model.spacing)
         self.depth_scale = cfg.surface_depth_scale if cfg.surface_pressure else 0.0
         self.surface_threshold = cfg.free_surface_threshold or 0.5 * (self.r_top + self.r_second)
+        self.divergence_threshold = (cfg.free_surface_threshold or 0.0) * model.dim
         second = cfg.second_layer_threshold
         if second is None:
             second = 0.5 * (self.r_second + 1.0) if cfg.surface_pressure else 0.0
         self.second_threshold = second
+        self.wall_threshold = cfg.wall_threshold
+        # a liquid filling a closed tank: no free surface, no Dirichlet row; the PPE is singular
+        # (constant null space): zero-mean right-hand side, the constant fixed by p(pin) = pin_value
+        self.pin = self._pressure_pin()
+        self.pin_value = model.rho_ref * model.gravity * (model.wall_layers + 0.5) * model.spacing
+        if self.pin >= 0:
+            self.surface_threshold = self.divergence_threshold = self.wall_threshold = -1.0
+            self.second_threshold = 0.0
+        self.position_update = 1.0 if getattr(cfg, "position_update", "trapezoidal") == "symplectic" else 0.0
         src = cfg.ppe_source
         self.w_div = 0.0 if src == "density" else 1.0
         self.w_rho = {"density": 1.0, "divergence": 0.0, "mixed": cfg.density_relaxation}[src]
@@ -176,6 +192,13 @@ class BaselineISPH:
         self.timings = {name: 0.0 for name in PHASES}
         self.last: dict = {}
         self.iterations: list[int] = []
+
+    def _pressure_pin(self) -> int:
+        m = self.model
+        if not m.tank.closed or m.still_water_level < m.tank.height - 0.5 * m.spacing:
+            return -1
+        x = m.initial_x[: m.n_fluid]
+        return int(np.argmin(np.sum((x - np.array([0.0, 0.0, m.tank.height])) ** 2, axis=1)))
 
     # -- states -------------------------------------------------------------
     def initial_state(self) -> dict:
@@ -248,7 +271,9 @@ class BaselineISPH:
             a = _sum(I, coef[:, None] * (v[I] - vj), self.n)
         xs = x.copy()
         vs = np.zeros_like(v)
-        us = v[:nf] + (self.frame.body_force(x[:nf], v[:nf]) + a[:nf]) * dt
+        f = self.frame.body_force(x[:nf], v[:nf]) + a[:nf]
+        f -= np.outer(f @ self.plane_normal, self.plane_normal)   # 2D: no out-of-plane force
+        us = v[:nf] + f * dt
         vs[:nf] = us
         xs[:nf] = x[:nf] + us * dt
         c["x_star"], c["v_star"], c["acc_visc"] = xs, vs, a
@@ -270,16 +295,18 @@ class BaselineISPH:
         if self.cfg.free_surface == "divergence":
             rho_pair = np.where(np.arange(n) < nf, rho, self.rho_ref)
             measure = -_sum(I, m / rho_pair[J] * np.einsum("ij,ij->i", rij, gw), n)
-            threshold = self.cfg.free_surface_threshold * self.dim
+            threshold = self.divergence_threshold
         else:
             measure, threshold = ratio, self.surface_threshold
-        # classify: fluid by the measure; walls dry (ratio) or without fluid near them or a neighbour wall
+        # classify: fluid by the measure (1 = free surface); walls: dry (ratio, 1), or out of the
+        # problem (4) with no fluid in their support and no such wall neighbour
         dirichlet = np.zeros(n, dtype=np.int32)
         dirichlet[:nf] = measure[:nf] < threshold
         wall_nbr_active = np.bincount(I, weights=((J >= nf) & nfl[J]).astype(np.float64), minlength=n) > 0
         active = nfl | wall_nbr_active
         walls = slice(nf, n)
-        dirichlet[walls] = np.where(ratio[walls] < self.cfg.wall_threshold, 1, np.where(active[walls], 0, 1))
+        dirichlet[walls] = np.where(ratio[walls] < self.wall_threshold, 1,
+                                    np.where(active[walls], 0, self.OUT_OF_PROBLEM))
         # second free-surface layer
         if self.second_threshold > 0.0:
             cand = (I < nf) & (J < nf) & (dirichlet[J] == 1)
@@ -309,6 +336,7 @@ class BaselineISPH:
         rho_pair = np.where(np.arange(n) < nf, rho, self.rho_ref)
         ss = rho_pair[I] + rho_pair[J]
         wl = -8.0 * self.mass * r * self.k.dwdr(r) / (ss * ss * (r * r + self.eta2))
+        wl = np.where(dirichlet[J] == self.OUT_OF_PROBLEM, 0.0, wl)
         diag = _sum(I, wl, n)
         dj = dirichlet[J] != 0
         bd = _sum(I, np.where(dj, wl * p_dir[J], 0.0), n)
@@ -324,6 +352,10 @@ class BaselineISPH:
         keep = (~dirr[I]) & (~dj) & (wl != 0.0)
         off = sp.csr_matrix((-wl[keep], (I[keep], J[keep])), shape=(n, n))
         A = (off + sp.diags(diag)).tocsr()
+        if self.pin >= 0:
+            act = ~dirr
+            if act.any():
+                b[act] -= b[act].mean()
         x0 = c["state"]["p"].astype(np.float64).copy()
         x0[dirr] = p_dir[dirr]
         c.update(A=A, b=b, diag=diag, x0=x0)
@@ -337,6 +369,9 @@ class BaselineISPH:
         M = sp.diags(1.0 / c["diag"])
         p, info = spla.cg(c["A"], c["b"], x0=c["x0"], rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=M,
                           callback=count)
+        if self.pin >= 0:
+            act = c["dirichlet"] == 0
+            p[act] += self.pin_value - p[self.pin]
         c["p"] = p
         c["cg_iterations"] = it[0]
         c["cg_info"] = info
@@ -364,7 +399,8 @@ class BaselineISPH:
         v_new = np.zeros_like(s["v"])
         vn = c["v_star"][:nf] + a[:nf] * dt
         v_new[:nf] = vn
-        x_new[:nf] = s["x"][:nf] + 0.5 * (s["v"][:nf] + vn) * dt
+        pu = self.position_update
+        x_new[:nf] = s["x"][:nf] + (0.5 * (1.0 - pu) * s["v"][:nf] + (0.5 + 0.5 * pu) * vn) * dt
         out = c["out"]
         out.update(x=x_new, v=v_new, rho=rho.copy(), p=p.copy())
 

@@ -1,0 +1,138 @@
+"""The numpy/scipy baseline (benchmarks/baseline_numpy.py) reproduces the Warp step.
+
+Both codes start from the same state and take the same time steps; the test
+compares the pressures of every particle (fluid and wall), the free-surface /
+Dirichlet classification, the CG iteration counts and the loads.
+
+Tolerance. Warp evaluates every pair term (kernel, Laplacian weights, source,
+Dirichlet values) in float32 and solves in float64; the baseline is float64
+throughout. The float32 data differ from the float64 ones by a relative
+delta ~ k * 6e-8 ~ 1e-6 (k ~ 30 terms summed per row). Both CGs stop at the
+same relative residual 1e-6 and, on nearly identical data, take the same
+Krylov steps (same iteration counts, checked below), so their pressures
+differ by about the data perturbation amplified by the conditioning of the
+PPE; the worst case, kappa * (delta + tol) with kappa ~ (L / dx)^2 ~ 600 for
+this 25 x 13-particle tank, is ~1e-3 (the brief's figure). Measured: 1e-6 to
+2e-6 after 1 and 5 steps. The assertion uses 1e-4: 50x above what is
+measured, 10x below the worst-case bound, so it catches any real difference
+of the algorithm (a wrong Dirichlet row or source term moves the pressures by
+1e-2 or more) without flaking on round-off.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks.baseline_numpy import BaselineISPH  # noqa: E402
+from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank  # noqa: E402
+
+REL_TOL = 1e-4
+
+
+def _pair(tank=(0.1, 0.065), spacing=0.004, fill=0.05, length=None, viscosity=0.0, config=None, motion=None):
+    model = ModelBuilder(Tank(size=tank), spacing, viscosity=viscosity).fill(fill, length=length).finalize("cpu")
+    cfg = config or SolverConfig()
+    solver = SolverISPH(model, cfg)
+    control = model.control()
+    if motion:
+        control.set_motion(**motion)
+    base = BaselineISPH(model, solver.rho_rest.numpy(), cfg)
+    base.set_control(control)
+    return model, solver, control, base
+
+
+def _run(model, solver, control, base, steps):
+    """Step both codes ``steps`` times with the Warp solver's dt; yield after each step."""
+    sa, sb = model.state(), model.state()
+    bs = base.initial_state()
+    for k in range(steps):
+        dt = solver.stable_dt(sa, control)
+        assert base.stable_dt(bs) == pytest.approx(dt, rel=1e-5)
+        solver.step(sa, sb, control, dt)
+        sa, sb = sb, sa
+        bs = base.step(bs, dt)
+        yield k + 1, sa, bs
+
+
+def _rel_l2(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def _check_step(solver, sa, bs, base):
+    pw = sa.particle_p.numpy().astype(np.float64)
+    pb = bs["p"]
+    assert np.linalg.norm(pb) > 0.0
+    assert _rel_l2(pw, pb) < REL_TOL
+    np.testing.assert_array_equal(solver.dirichlet.numpy(), base.last["dirichlet"])
+    assert abs(solver.cg.stats()["last_iterations"] - base.last["cg_iterations"]) <= 1
+    np.testing.assert_allclose(sa.particle_x.numpy(), bs["x"], rtol=0, atol=1e-5 * base.dx)
+    loads = solver.loads()
+    bl = base.last_loads
+    scale = np.max(np.abs(loads.force))
+    np.testing.assert_allclose(loads.force, bl["force_pressure"] + bl["force_viscous"], rtol=0, atol=REL_TOL * scale)
+    np.testing.assert_allclose(loads.cog, bl["cog"], rtol=0, atol=1e-5 * base.dx)
+
+
+def test_same_pressures_after_one_and_five_steps():
+    model, solver, control, base = _pair()
+    for k, sa, bs in _run(model, solver, control, base, 5):
+        if k in (1, 5):
+            _check_step(solver, sa, bs, base)
+    # hydrostatic: the pressure on the floor carries the liquid's weight
+    weight = model.liquid_mass * model.gravity
+    assert -solver.loads().force[2] == pytest.approx(weight, rel=0.1)
+
+
+def test_same_pressures_dam_break_viscous_moving_frame():
+    """Viscous term, frame inertia (origin acceleration, rotation) and a free column edge."""
+    motion = {"accel": (1.0, 0.0, 0.0), "omega": (0.0, 0.5, 0.0), "omega_dot": (0.0, 1.0, 0.0)}
+    model, solver, control, base = _pair(tank=(0.2, 0.1), fill=0.05, length=0.05, viscosity=1e-3, motion=motion)
+    for k, sa, bs in _run(model, solver, control, base, 3):
+        if k in (1, 3):
+            _check_step(solver, sa, bs, base)
+
+
+@pytest.mark.parametrize("options", [
+    {"ppe_source": "density"},
+    {"free_surface": "divergence", "surface_correction": True},
+])
+def test_same_pressures_solver_options(options):
+    model, solver, control, base = _pair(config=SolverConfig(**options), viscosity=1e-4)
+    for k, sa, bs in _run(model, solver, control, base, 2):
+        if k == 2:
+            _check_step(solver, sa, bs, base)
+
+
+def test_same_pressures_3d():
+    model, solver, control, base = _pair(tank=(0.06, 0.04, 0.05), fill=0.03)
+    for k, sa, bs in _run(model, solver, control, base, 2):
+        if k == 2:
+            _check_step(solver, sa, bs, base)
+
+
+def test_benchmark_entry_point_smoke(tmp_path):
+    """`python -m benchmarks` runs both codes, prints the tables and writes the JSON."""
+    import json
+    import subprocess
+
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, "-m", "benchmarks", "--sizes", "300", "--dims", "2", "--cases",
+                           "hydrostatic", "--steps", "1", "--warmup", "1", "--json", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "speed-up of warp_isph" in proc.stdout
+    rep = json.loads(out.read_text())
+    codes = {r["code"] for r in rep["results"] if "skipped" not in r}
+    assert codes == {"warp", "baseline"}
+    w = next(r for r in rep["results"] if r["code"] == "warp")
+    assert set(w["ms"]) >= {"neighbours", "predictor", "density", "ppe_assembly", "cg", "correction", "loads"}
+    assert w["cold"]["cold_same_residual"]["converged"]
+    assert rep["machine"]["cpu_model"]
