@@ -4,15 +4,29 @@ A case is a built-in name (``warp-isph cases``) or a path to a TOML file with
 the tables ``[tank]``, ``[fluid]``, ``[numerics]``, ``[output]`` and
 ``[motion]`` and the top-level ``name``, ``description``, ``gravity``.
 Units are SI; positions are in the tank frame (z up, origin at the centre of
-the tank floor). Every error is a :class:`~warp_isph.errors.CaseError` with
-one line naming the file, the key and what is allowed.
+the tank floor).
+
+Validation happens here, once, for case files, ``--set`` overrides and
+dictionaries (:meth:`Case.from_dict`): types, ranges, geometry (fill inside
+the tank, probes inside the tank, spacing against the tank and the depth,
+motion amplitude against the tank height) and the ``[motion]`` table (parsed
+by :func:`warp_isph.motion.motion_from_config`, table file included). Every
+error is a :class:`~warp_isph.errors.CaseError` of one line::
+
+    FILE: KEY: PROBLEM; allowed: ALLOWED
+
+where FILE is the case file (or built-in name), followed by ``--set`` when
+the offending value came from an override.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
+import json
+import logging
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -25,8 +39,16 @@ from .config import SolverConfig
 from .errors import CaseError
 from .model import Tank
 
+log = logging.getLogger(__name__)
+
 REQUIRED = object()
 MIN_PARTICLES_ACROSS_DEPTH = 10
+MIN_PARTICLES_ACROSS_WIDTH = 4
+MAX_FLUID_PARTICLES = 50_000_000
+MAX_FRAMES = 10_000_000
+INT32_MAX = 2**31 - 1
+RESERVED_PROBE_NAMES = ("time", "fx", "fy", "fz")
+_NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
 
 
 @dataclass(frozen=True)
@@ -38,6 +60,57 @@ class Key:
     high: float | None = None       # inclusive upper bound
     positive: bool = False          # strictly > 0
     doc: str = ""
+    unit: str = ""
+    below: float | None = None      # exclusive upper bound
+
+    def allowed(self) -> str:
+        """The allowed values in words (the ``allowed:`` part of an error)."""
+        k = self.kind
+        if k == "str":
+            return ", ".join(self.choices) if self.choices else "a string"
+        if k == "bool":
+            return "true or false"
+        if k == "floats":
+            return "[L, H] (2D) or [Lx, Ly, H] (3D), numbers > 0 [m]"
+        if k == "vec3":
+            return "[x, y, z], numbers [m]"
+        if k == "probes":
+            return "a list of tables {name = \"...\", position = [...]}"
+        words = "a number" if k == "float" else "an integer"
+        f = (lambda v: f"{v:g}") if k == "float" else (lambda v: f"{int(v)}")  # noqa: E731
+        lo = "> 0" if self.positive else (f">= {f(self.low)}" if self.low is not None else "")
+        hi = (f"< {f(self.below)}" if self.below is not None
+              else f"<= {f(self.high)}" if self.high is not None else "")
+        if lo and hi:
+            lb = "(0" if self.positive else f"[{f(self.low)}"
+            hb = f"{f(self.below)})" if self.below is not None else f"{f(self.high)}]"
+            words += f" in {lb}, {hb}"
+        elif lo or hi:
+            words += f" {lo or hi}"
+        if self.default is None and k == "float":
+            words += " (leave out for the automatic value)"
+        if self.unit:
+            words += f" [{self.unit}]"
+        return words
+
+
+# ranges of the SolverConfig options (SolverConfig checks them too; here they get uniform messages)
+_SOLVER_RANGES: dict[str, dict] = {
+    "density_relaxation": dict(low=0.0, high=1.0),
+    "free_surface_threshold": dict(positive=True, below=1.5),
+    "second_layer_threshold": dict(positive=True, below=1.5),
+    "wall_threshold": dict(low=0.0, high=1.5),
+    "surface_depth_scale": dict(low=0.0, high=10.0),
+    "ppe_tolerance": dict(positive=True, below=1.0),
+    "ppe_max_iterations": dict(low=1, high=10_000_000),
+    "cfl": dict(positive=True, high=1.0),
+    "viscous_dt_factor": dict(positive=True, high=1.0),
+    "force_dt_factor": dict(positive=True, high=1.0),
+    "dt_max": dict(positive=True, unit="s"),
+    "neighbour_skin": dict(low=0.0, high=2.0, unit="spacings"),
+    "max_neighbours": dict(low=0, high=4096),
+    "reductions": dict(low=0, high=65536),
+}
 
 
 def _solver_keys() -> dict[str, Key]:
@@ -46,22 +119,23 @@ def _solver_keys() -> dict[str, Key]:
     out = {}
     for f in dataclasses.fields(SolverConfig):
         default = f.default
+        rng = _SOLVER_RANGES.get(f.name, {})
         if isinstance(default, str):
-            out[f.name] = Key("str", default, choices=CHOICES[f.name])
+            out[f.name] = Key("str", default, choices=tuple(CHOICES[f.name]))
         elif isinstance(default, bool):
             out[f.name] = Key("bool", default)
         elif isinstance(default, int):
-            out[f.name] = Key("int", default, low=0)
+            out[f.name] = Key("int", default, **({"low": 0, "high": INT32_MAX} | rng))
         else:
-            out[f.name] = Key("float", default)
+            out[f.name] = Key("float", default, **rng)
     return out
 
 
 SCHEMA: dict[str, dict[str, Key]] = {
     "": {
-        "name": Key("str", "case"),
+        "name": Key("str", "case", doc="names the output folder runs/<name>"),
         "description": Key("str", ""),
-        "gravity": Key("float", 9.81, low=0.0, doc="|g| [m/s^2], along -z of the upright tank"),
+        "gravity": Key("float", 9.81, low=0.0, unit="m/s^2", doc="|g|, along -z of the upright tank"),
     },
     "tank": {
         "size": Key("floats", REQUIRED, doc="[L, H] (2D) or [Lx, Ly, H] (3D) [m]"),
@@ -70,29 +144,32 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "closed": Key("bool", True),
     },
     "fluid": {
-        "density": Key("float", 1000.0, positive=True),
-        "viscosity": Key("float", 0.0, low=0.0, doc="kinematic [m^2/s]"),
-        "fill_height": Key("float", REQUIRED, positive=True),
-        "fill_length": Key("float", 0.0, low=0.0, doc="column length from the x = -L/2 wall; 0 = whole tank"),
+        "density": Key("float", 1000.0, positive=True, unit="kg/m^3"),
+        "viscosity": Key("float", 0.0, low=0.0, unit="m^2/s", doc="kinematic"),
+        "fill_height": Key("float", REQUIRED, positive=True, unit="m"),
+        "fill_length": Key("float", 0.0, low=0.0, unit="m", doc="column length from the x = -L/2 wall; 0 = whole tank"),
         "surface": Key("str", "flat", choices=("flat", "cosine")),
-        "surface_amplitude": Key("float", 0.0, doc="[m]; cosine: eta = a cos(n pi x'/L), x' from the left wall"),
-        "surface_mode": Key("int", 1, low=1),
+        "surface_amplitude": Key("float", 0.0, unit="m", doc="cosine: eta = a cos(n pi x'/L), x' from the left wall"),
+        "surface_mode": Key("int", 1, low=1, high=10_000),
     },
     "numerics": {
-        "spacing": Key("float", REQUIRED, positive=True, doc="particle spacing l0 [m]"),
-        "end_time": Key("float", REQUIRED, positive=True, doc="[s]"),
-        "dt": Key("float", 0.0, low=0.0, doc="fixed time step [s]; 0 = adaptive, eqs. (25)-(26)"),
+        "spacing": Key("float", REQUIRED, positive=True, unit="m", doc="particle spacing l0"),
+        "end_time": Key("float", REQUIRED, positive=True, unit="s"),
+        "dt": Key("float", 0.0, low=0.0, unit="s", doc="fixed time step; 0 = adaptive, eqs. (25)-(26)"),
+        "dt_min": Key("float", 0.0, low=0.0, unit="s",
+                      doc="floor of the adaptive time step: below it the run fails; 0 = 1e-3 x the first step's"),
         "h_factor": Key("float", 1.3, low=1.0, high=2.0, doc="h / spacing"),
         **_solver_keys(),
     },
     "output": {
-        "interval": Key("float", 0.01, positive=True, doc="[s] between output frames"),
+        "interval": Key("float", 0.01, positive=True, unit="s", doc="between output frames"),
         "probes": Key("probes", [], doc="wave probes: {name, position = [x] | [x, y]}"),
         "pressure_probes": Key("probes", [], doc="pressure probes: {name, position = [x, y, z]}"),
         "report": Key("bool", True),
     },
 }
 TABLES = ("tank", "fluid", "numerics", "output", "motion")
+REQUIRED_TABLES = ("tank", "fluid", "numerics")
 
 
 def builtin_cases() -> dict[str, Path]:
@@ -104,80 +181,151 @@ def _fmt_allowed(names) -> str:
     return ", ".join(sorted(names))
 
 
-class _Checker:
-    def __init__(self, source: str):
-        self.source = source
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
-    def fail(self, path: str, msg: str):
-        raise CaseError(f"{self.source}: {path}: {msg}")
+
+def _g(x: float) -> str:
+    return f"{x:.6g}"
+
+
+class _Checker:
+    """Raises the one-line CaseErrors; knows which keys came from ``--set``."""
+
+    def __init__(self, source: str, overridden=()):
+        self.source = source
+        self.overridden = set(overridden)
+
+    def where(self, path: str) -> str:
+        parts = path.replace("[", ".[").split(".")
+        for k in range(len(parts), 0, -1):
+            if ".".join(parts[:k]).replace(".[", "[") in self.overridden:
+                return f"{self.source}: --set {path}"
+        return f"{self.source}: {path}"
+
+    def fail(self, path: str, msg: str, allowed: str | None = None):
+        text = f"{self.where(path)}: {msg}"
+        if allowed:
+            text += f"; allowed: {allowed}"
+        raise CaseError(text)
 
     def value(self, path: str, key: Key, v: Any) -> Any:
         k = key.kind
+        allowed = key.allowed()
+        if v is None and key.default is None:       # "automatic" (a resolved case dict)
+            return None
         if k == "float":
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                self.fail(path, f"must be a number (got {v!r})")
+            if not _is_number(v):
+                self.fail(path, f"expected a number, got {v!r}", allowed)
             v = float(v)
             if not math.isfinite(v):
-                self.fail(path, f"must be finite (got {v})")
+                self.fail(path, f"{v} is not finite", allowed)
         elif k == "int":
-            if isinstance(v, bool) or not isinstance(v, int):
-                self.fail(path, f"must be an integer (got {v!r})")
+            if not isinstance(v, int) or isinstance(v, bool):
+                self.fail(path, f"expected an integer, got {v!r}", allowed)
         elif k == "str":
             if not isinstance(v, str):
-                self.fail(path, f"must be a string (got {v!r})")
+                self.fail(path, f"expected a string, got {v!r}", allowed)
             if key.choices and v not in key.choices:
-                self.fail(path, f"{v!r} is not allowed; allowed: {', '.join(key.choices)}")
+                self.fail(path, f"{v!r} is not known", allowed)
         elif k == "bool":
             if not isinstance(v, bool):
-                self.fail(path, f"must be true or false (got {v!r})")
+                self.fail(path, f"expected true or false, got {v!r}", allowed)
         elif k in ("floats", "vec3"):
-            if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-                self.fail(path, f"must be a list of numbers (got {v!r})")
+            if not isinstance(v, (list, tuple)) or not all(_is_number(x) for x in v):
+                self.fail(path, f"expected a list of numbers, got {v!r}", allowed)
             v = [float(x) for x in v]
             if not all(math.isfinite(x) for x in v):
-                self.fail(path, "must hold finite numbers")
+                self.fail(path, f"{v} holds a value that is not finite", allowed)
             if k == "vec3" and len(v) != 3:
-                self.fail(path, f"must have 3 entries [x, y, z] (got {len(v)})")
+                self.fail(path, f"{len(v)} entries", allowed)
         elif k == "probes":
-            if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
-                self.fail(path, "must be a list of tables {name = ..., position = [...]}")
-            seen = set()
-            for n, pr in enumerate(v):
-                extra = set(pr) - {"name", "position"}
-                if extra:
-                    self.fail(f"{path}[{n}].{sorted(extra)[0]}", "unknown key; allowed: name, position")
-                if not isinstance(pr.get("name"), str) or not pr["name"].isidentifier():
-                    self.fail(f"{path}[{n}].name", "must be a name made of letters, digits and _")
-                if pr["name"] in seen:
-                    self.fail(f"{path}[{n}].name", f"duplicate probe name {pr['name']!r}")
-                seen.add(pr["name"])
-                pos = pr.get("position")
-                if not isinstance(pos, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pos):
-                    self.fail(f"{path}[{n}].position", "must be a list of numbers")
-            return [{"name": pr["name"], "position": [float(x) for x in pr["position"]]} for pr in v]
+            return self._probes(path, v, allowed)
         if k in ("float", "int"):
-            if key.positive and not v > 0:
-                self.fail(path, f"must be > 0 (got {v})")
-            if key.low is not None and v < key.low:
-                self.fail(path, f"must be >= {key.low} (got {v})")
-            if key.high is not None and v > key.high:
-                self.fail(path, f"must be <= {key.high} (got {v})")
+            bad = ((key.positive and not v > 0) or (key.low is not None and v < key.low)
+                   or (key.high is not None and v > key.high) or (key.below is not None and v >= key.below))
+            if bad:
+                self.fail(path, f"{v!r} is out of range", allowed)
         return v
+
+    def _probes(self, path: str, v, allowed: str) -> list:
+        if not isinstance(v, (list, tuple)) or not all(isinstance(x, dict) for x in v):
+            self.fail(path, f"expected a list of tables, got {v!r}", allowed)
+        out = []
+        for n, pr in enumerate(v):
+            extra = sorted(str(e) for e in set(pr) - {"name", "position"})
+            if extra:
+                self.fail(f"{path}[{n}].{extra[0]}", "unknown key", "name, position")
+            name = pr.get("name")
+            if name is None:
+                self.fail(f"{path}[{n}].name", "missing (required)", "letters, digits and _")
+            if not isinstance(name, str) or not name.isidentifier() or not name.isascii():
+                self.fail(f"{path}[{n}].name", f"{name!r} is not a valid name",
+                          "letters, digits and _ (not starting with a digit)")
+            pos = pr.get("position")
+            if pos is None:
+                self.fail(f"{path}[{n}].position", "missing (required)", "a list of numbers [m], tank frame")
+            if not isinstance(pos, (list, tuple)) or not all(_is_number(x) for x in pos):
+                self.fail(f"{path}[{n}].position", f"expected a list of numbers, got {pos!r}",
+                          "a list of numbers [m], tank frame")
+            pos = [float(x) for x in pos]
+            if not all(math.isfinite(x) for x in pos):
+                self.fail(f"{path}[{n}].position", f"{pos} holds a value that is not finite",
+                          "finite numbers [m], tank frame")
+            if name in RESERVED_PROBE_NAMES:
+                self.fail(f"{path}[{n}].name", f"{name!r} is reserved (an output column)",
+                          "a name other than " + ", ".join(RESERVED_PROBE_NAMES))
+            out.append({"name": name, "position": pos})
+        return out
 
 
 def _parse_override(item: str, source: str) -> tuple[list[str], Any]:
-    if "=" not in item:
-        raise CaseError(f"--set {item!r}: expected key=value, e.g. numerics.spacing=0.002")
+    if not isinstance(item, str) or "=" not in item:
+        raise CaseError(f"{source}: --set {item}: expected KEY=VALUE; allowed: TABLE.KEY=VALUE, "
+                        "e.g. --set numerics.spacing=0.002")
     key, raw = item.split("=", 1)
-    parts = [p for p in key.strip().split(".") if p]
-    if not parts:
-        raise CaseError(f"--set {item!r}: empty key")
+    parts = [p.strip() for p in key.strip().split(".")]
+    if not parts or any(not p for p in parts):
+        raise CaseError(f"{source}: --set {item}: empty key; allowed: TABLE.KEY=VALUE, "
+                        "e.g. --set numerics.spacing=0.002")
     raw = raw.strip()
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
-        value = raw
+        value = raw                 # a bare word: a string
     return parts, value
+
+
+_MOTION_ALLOWED = {
+    "motion": "finite numbers in the [motion] keys kind, dof, amplitude, period, phase, ramp_periods, pivot, file",
+    "motion.kind": "none, sine, table",
+    "motion.dof": "surge, sway, heave, roll, pitch, yaw, or a list of them",
+    "motion.amplitude": "a number, or one per dof [m or rad]",
+    "motion.period": "a number > 0, or one per dof [s]",
+    "motion.phase": "a number, or one per dof [rad]",
+    "motion.ramp_periods": "a number >= 0",
+    "motion.pivot": "[x, y, z] [m], tank frame",
+    "motion.file": "a CSV file (path relative to the case file) with a header row: time and any of "
+                   "surge, sway, heave, roll, pitch, yaw (m, rad), at least 4 rows, time increasing",
+}
+
+
+def _motion_message(msg: str) -> str:
+    """motion.py's messages in the ``KEY: PROBLEM; allowed: ...`` form."""
+    m = re.match(r"^(motion(?:\.\w+)?)( = | must )(.*)$", msg)
+    if m:
+        key, sep, rest = m.groups()
+        msg = f"{key}: {rest}" if sep == " = " else f"{key}: must {rest}"
+    if not re.match(r"^motion(\.\w+)?: ", msg):
+        # a table file's own message starts with its path; anything else is about the table
+        msg = f"motion: {msg}" if msg.startswith("motion") else f"motion.file: {msg}"
+    key = msg.split(":", 1)[0]
+    plane = re.search(r"can move in (.*) only", msg)
+    if "; allowed:" not in msg and plane:
+        msg += f"; allowed: {plane.group(1)}"
+    if "; allowed:" not in msg and key in _MOTION_ALLOWED:
+        msg += f"; allowed: {_MOTION_ALLOWED[key]}"
+    return msg
 
 
 class Case:
@@ -185,7 +333,7 @@ class Case:
 
     def __init__(self, data: dict, source: str, base_dir: Path):
         self.source = source
-        self.base_dir = base_dir
+        self.base_dir = Path(base_dir)
         self.data = data
 
     @property
@@ -204,115 +352,233 @@ class Case:
             source = text_source
         elif path.suffix == ".toml" or path.exists():
             if not path.is_file():
-                raise CaseError(f"{case}: no such case file")
+                raise CaseError(f"{case}: no such case file; allowed: a built-in case "
+                                f"({_fmt_allowed(builtins)}) or the path of a .toml file")
             source = str(path)
         else:
-            raise CaseError(f"unknown case {text_source!r}; built-in cases: {_fmt_allowed(builtins)} "
-                            "(or give the path of a .toml file)")
+            raise CaseError(f"{text_source}: unknown case; allowed: a built-in case ({_fmt_allowed(builtins)}) "
+                            "or the path of a .toml file")
         try:
-            raw = tomllib.loads(path.read_text())
+            raw = tomllib.loads(path.read_text(encoding="utf-8"))
         except tomllib.TOMLDecodeError as exc:
-            raise CaseError(f"{source}: not valid TOML: {exc}") from None
+            raise CaseError(f"{source}: not valid TOML: {exc}; allowed: a TOML file "
+                            "(https://toml.io)") from None
         except (OSError, UnicodeDecodeError) as exc:
-            raise CaseError(f"{source}: cannot read: {exc}") from None
+            raise CaseError(f"{source}: cannot read: {exc}; allowed: a readable UTF-8 TOML file") from None
+        overridden = []
         for item in overrides:
             parts, value = _parse_override(item, source)
             node = raw
-            for p in parts[:-1]:
+            for k, p in enumerate(parts[:-1]):
                 nxt = node.setdefault(p, {})
                 if not isinstance(nxt, dict):
-                    raise CaseError(f"--set {item}: {p} is not a table")
+                    raise CaseError(f"{source}: --set {'.'.join(parts)}: {'.'.join(parts[:k + 1])} is not a table; "
+                                    "allowed: TABLE.KEY=VALUE, e.g. --set numerics.spacing=0.002")
                 node = nxt
             node[parts[-1]] = value
-        return cls.from_dict(raw, source, path.parent.resolve())
+            overridden.append(".".join(parts))
+        return cls.from_dict(raw, source, path.parent.resolve(), overridden=overridden)
 
     @classmethod
-    def from_dict(cls, raw: dict, source: str = "<case>", base_dir: Path | None = None) -> "Case":
-        chk = _Checker(source)
+    def from_dict(cls, raw: dict, source: str = "<case>", base_dir: Path | None = None,
+                  overridden=()) -> "Case":
+        """Validate a case dictionary (as read from TOML, or :meth:`to_dict`'s output)."""
+        chk = _Checker(source, overridden)
         if not isinstance(raw, dict):
-            chk.fail("<top>", "a case must be a table")
+            chk.fail("<top>", f"expected a table, got {type(raw).__name__}", "a TOML document with tables "
+                     + ", ".join(TABLES))
         data: dict[str, Any] = {}
         top_allowed = set(SCHEMA[""]) | set(TABLES)
         for key in raw:
             if key not in top_allowed:
-                chk.fail(key, f"unknown key; allowed: {_fmt_allowed(top_allowed)}")
+                chk.fail(str(key), "unknown key", _fmt_allowed(top_allowed))
         for key, spec in SCHEMA[""].items():
             data[key] = chk.value(key, spec, raw[key]) if key in raw else copy.deepcopy(spec.default)
+        if not _NAME_RE.match(data["name"]) or data["name"] in (".", ".."):
+            chk.fail("name", f"{data['name']!r} is not a valid case name", "letters, digits, '-', '_' and '.'")
         for table in TABLES:
+            if table in REQUIRED_TABLES and table not in raw:
+                chk.fail(table, "missing table (required)",
+                         f"a [{table}] table with the keys {_fmt_allowed(SCHEMA[table])}")
             sub = raw.get(table, {})
             if not isinstance(sub, dict):
-                chk.fail(table, "must be a table")
+                keys = _fmt_allowed(SCHEMA[table]) if table in SCHEMA else "kind, ..."
+                chk.fail(table, f"expected a table, got {sub!r}", f"a [{table}] table with the keys {keys}")
             if table == "motion":
                 data["motion"] = copy.deepcopy(sub)
                 continue
             schema = SCHEMA[table]
             for key in sub:
                 if key not in schema:
-                    chk.fail(f"{table}.{key}", f"unknown key; allowed: {_fmt_allowed(schema)}")
+                    chk.fail(f"{table}.{key}", "unknown key", _fmt_allowed(schema))
             out = {}
             for key, spec in schema.items():
                 if key in sub:
                     out[key] = chk.value(f"{table}.{key}", spec, sub[key])
                 elif spec.default is REQUIRED:
-                    chk.fail(f"{table}.{key}", f"missing (required; {spec.doc or spec.kind})")
+                    chk.fail(f"{table}.{key}", "missing (required)", spec.allowed())
                 else:
                     out[key] = copy.deepcopy(spec.default)
             data[table] = out
         case = cls(data, source, base_dir or Path.cwd())
         case._check_geometry(chk)
-        case.solver_config()            # SolverConfig's own checks
-        case.motion()                   # motion table checks (file present, keys known)
+        try:
+            case.solver_config()            # SolverConfig's own checks
+        except CaseError as exc:            # pragma: no cover - the schema's ranges come first
+            raise CaseError(f"{exc}; allowed: see SolverConfig") from None
+        src = case.motion(_checker=chk)     # [motion] (file present and well formed)
+        case._check_motion(chk, src)
         return case
 
     def _check_geometry(self, chk: _Checker) -> None:
         t, f, n, o = (self.data[k] for k in ("tank", "fluid", "numerics", "output"))
         size = t["size"]
+        size_allowed = SCHEMA["tank"]["size"].allowed()
         if len(size) not in (2, 3):
-            chk.fail("tank.size", f"must be [L, H] (2D) or [Lx, Ly, H] (3D) (got {len(size)} entries)")
+            chk.fail("tank.size", f"{len(size)} entries", size_allowed)
         if any(s <= 0.0 for s in size):
-            chk.fail("tank.size", f"sizes must be > 0 (got {size})")
+            chk.fail("tank.size", f"{size} has a size <= 0", size_allowed)
         H = size[-1]
-        if f["fill_height"] > H:
-            chk.fail("fluid.fill_height", f"{f['fill_height']} m is above the tank height {H} m")
-        if f["fill_length"] > size[0]:
-            chk.fail("fluid.fill_length", f"{f['fill_length']} m is longer than the tank ({size[0]} m)")
-        amp = f["surface_amplitude"]
-        if f["surface"] == "cosine":
-            if abs(amp) >= f["fill_height"]:
-                chk.fail("fluid.surface_amplitude", f"|{amp}| m must be below fluid.fill_height")
-            if f["fill_height"] + abs(amp) > H:
-                chk.fail("fluid.surface_amplitude", "the initial crest rises above the tank height")
         dx = n["spacing"]
-        across = f["fill_height"] / dx
+        fill = f["fill_height"]
+        if fill > H:
+            chk.fail("fluid.fill_height", f"{_g(fill)} m is above the tank height {_g(H)} m",
+                     f"a number in (0, {_g(H)}] [m]")
+        if f["fill_length"] > size[0]:
+            chk.fail("fluid.fill_length", f"{_g(f['fill_length'])} m is longer than the tank ({_g(size[0])} m)",
+                     f"0 (the whole tank) or a number in [{_g(MIN_PARTICLES_ACROSS_WIDTH * dx)}, {_g(size[0])}] [m]")
+        if 0.0 < f["fill_length"] < MIN_PARTICLES_ACROSS_WIDTH * dx:
+            chk.fail("fluid.fill_length", f"{_g(f['fill_length'])} m holds fewer than "
+                     f"{MIN_PARTICLES_ACROSS_WIDTH} particles at numerics.spacing = {_g(dx)} m",
+                     f"0 (the whole tank) or a number in [{_g(MIN_PARTICLES_ACROSS_WIDTH * dx)}, {_g(size[0])}] [m]")
+        amp = f["surface_amplitude"]
+        if f["surface"] == "flat" and amp != 0.0:
+            chk.fail("fluid.surface_amplitude", f"{_g(amp)} m is set but fluid.surface = \"flat\"",
+                     "0 with a flat surface, or fluid.surface = \"cosine\"")
+        if f["surface"] == "cosine":
+            lim = min(fill, H - fill)
+            if abs(amp) >= lim and amp != 0.0:
+                chk.fail("fluid.surface_amplitude", f"|{_g(amp)}| m reaches the tank floor or roof",
+                         f"|a| < min(fill_height, H - fill_height) = {_g(lim)} m")
+            max_mode = max(1, int(size[0] / (MIN_PARTICLES_ACROSS_WIDTH * dx)))
+            if f["surface_mode"] > max_mode:
+                chk.fail("fluid.surface_mode", f"{f['surface_mode']} is not resolved by numerics.spacing = {_g(dx)} m",
+                         f"an integer in [1, {max_mode}] ({MIN_PARTICLES_ACROSS_WIDTH} particles per half wave)")
+        across = fill / dx
         if across < MIN_PARTICLES_ACROSS_DEPTH:
-            chk.fail("numerics.spacing", f"{dx} m gives only {across:.1f} particles across the fluid depth "
-                                         f"{f['fill_height']} m (at least {MIN_PARTICLES_ACROSS_DEPTH} needed)")
-        if any(s / dx < 4 for s in size[:-1]):
-            chk.fail("numerics.spacing", f"{dx} m is too coarse for the tank size {size}")
-        if n["dt"] > 0.0 and n["dt"] > n["end_time"]:
-            chk.fail("numerics.dt", "is longer than numerics.end_time")
-        if o["interval"] > n["end_time"]:
-            chk.fail("output.interval", f"{o['interval']} s is longer than numerics.end_time {n['end_time']} s")
+            chk.fail("numerics.spacing", f"{_g(dx)} m gives {across:.1f} particles across the fluid depth "
+                     f"{_g(fill)} m", f"at most {_g(fill / MIN_PARTICLES_ACROSS_DEPTH)} m "
+                     f"({MIN_PARTICLES_ACROSS_DEPTH} particles across the depth)")
+        if any(s / dx < MIN_PARTICLES_ACROSS_WIDTH for s in size[:-1]):
+            chk.fail("numerics.spacing", f"{_g(dx)} m is too coarse for the tank size {size}",
+                     f"at most {_g(min(size[:-1]) / MIN_PARTICLES_ACROSS_WIDTH)} m "
+                     f"({MIN_PARTICLES_ACROSS_WIDTH} particles across every horizontal size)")
+        horiz = [f["fill_length"] or size[0]] + list(size[1:-1])
+        n_est = float(np.prod([math.floor(s / dx + 1e-9) for s in horiz])) * math.ceil(fill / dx)
+        if n_est > MAX_FLUID_PARTICLES:
+            dx_min = (float(np.prod(horiz)) * fill / MAX_FLUID_PARTICLES) ** (1.0 / len(size))
+            chk.fail("numerics.spacing", f"{_g(dx)} m gives about {n_est:.3g} fluid particles",
+                     f"at least {dx_min:.3g} m (at most {MAX_FLUID_PARTICLES:.3g} particles)")
+        end = n["end_time"]
+        if n["dt"] > end:
+            chk.fail("numerics.dt", f"{_g(n['dt'])} s is longer than numerics.end_time {_g(end)} s",
+                     f"0 (adaptive) or a number in (0, {_g(end)}] [s]")
+        if o["interval"] > end:
+            chk.fail("output.interval", f"{_g(o['interval'])} s is longer than numerics.end_time {_g(end)} s",
+                     f"a number in (0, {_g(end)}] [s]")
+        if end / o["interval"] > MAX_FRAMES:
+            chk.fail("output.interval", f"{_g(o['interval'])} s gives {end / o['interval']:.3g} output frames",
+                     f"at least {_g(end / MAX_FRAMES)} s (at most {MAX_FRAMES:.0e} frames)")
+        tank = self.tank()
+        axes = tank.horizontal_axes()
         nh = len(size) - 1
         half = [0.5 * s for s in size[:-1]]
+        coord = "[x]" if tank.dim == 3 or tank.plane == "xz" else "[y]"
+        if tank.dim == 3:
+            coord = "[x, y]"
+        names = {}
         for k, pr in enumerate(o["probes"]):
             pos = pr["position"]
+            where = f"output.probes[{k}].position"
+            limits = " and ".join(f"|{'xy'[ax]}| <= {_g(hl)} m" for ax, hl in zip(axes, half))
             if len(pos) != nh:
-                chk.fail(f"output.probes[{k}].position", f"must have {nh} horizontal coordinate(s) (got {len(pos)})")
-            if any(abs(p) > hl for p, hl in zip(pos, half)):
-                chk.fail(f"output.probes[{k}].position", f"{pos} is outside the tank (|x| <= {half})")
-        tank3 = self.tank().lengths3()
+                chk.fail(where, f"{pos} has {len(pos)} coordinate(s)",
+                         f"{coord} for a {tank.dim}D {'tank' if tank.dim == 3 else tank.plane + ' tank'}")
+            if any(abs(p) > hl + 1e-12 for p, hl in zip(pos, half)):
+                chk.fail(where, f"{pos} is outside the tank", limits)
+            names.setdefault(pr["name"], f"output.probes[{k}].name")
+        L3 = tank.lengths3()
+        lo = np.array([-0.5 * L3[0], -0.5 * L3[1], 0.0]) - 1e-9
+        hi = np.array([0.5 * L3[0], 0.5 * L3[1], L3[2]]) + 1e-9
+
+        def span(a):
+            if L3[a] == 0.0 and a < 2:
+                return f"{'xyz'[a]} = 0"
+            return f"{'xyz'[a]} in [{_g(lo[a] + 1e-9)}, {_g(hi[a] - 1e-9)}]"
+
+        inside = ", ".join(span(a) for a in range(3)) + " m"
         for k, pr in enumerate(o["pressure_probes"]):
             pos = pr["position"]
+            where = f"output.pressure_probes[{k}].position"
             if len(pos) != 3:
-                chk.fail(f"output.pressure_probes[{k}].position", "must be [x, y, z] (tank frame)")
-            lo = np.array([-0.5 * tank3[0], -0.5 * tank3[1], 0.0]) - 1e-9
-            hi = np.array([0.5 * tank3[0], 0.5 * tank3[1], tank3[2]]) + 1e-9
+                chk.fail(where, f"{pos} has {len(pos)} coordinate(s)", "[x, y, z] [m], tank frame")
             if np.any(np.array(pos) < lo) or np.any(np.array(pos) > hi):
-                chk.fail(f"output.pressure_probes[{k}].position", f"{pos} is outside the tank")
-        names = [p["name"] for p in o["probes"]] + [p["name"] for p in o["pressure_probes"]]
-        if len(set(names)) != len(names):
-            chk.fail("output", "probe names must be unique across probes and pressure_probes")
+                chk.fail(where, f"{pos} is outside the tank", inside)
+        for k, pr in enumerate(o["pressure_probes"]):
+            if pr["name"] in names:
+                chk.fail(f"output.pressure_probes[{k}].name", f"duplicate probe name {pr['name']!r}",
+                         "names unique across output.probes and output.pressure_probes")
+            names[pr["name"]] = f"output.pressure_probes[{k}].name"
+        seen = set()
+        for k, pr in enumerate(o["probes"]):
+            if pr["name"] in seen:
+                chk.fail(f"output.probes[{k}].name", f"duplicate probe name {pr['name']!r}",
+                         "names unique across output.probes and output.pressure_probes")
+            seen.add(pr["name"])
+
+    def _check_motion(self, chk: _Checker, src) -> None:
+        """Motion amplitude against the tank: a roll or pitch beyond 90 deg turns the tank
+        over; in an open tank the earth-level surface must stay below the rim."""
+        if src is None:
+            return
+        from .motion import SineMotion, TableMotion
+
+        end = self.data["numerics"]["end_time"]
+        key = "motion.amplitude"
+        if isinstance(src, SineMotion):
+            amp = {d: abs(float(a)) for d, a in zip(src.dofs, src.amplitude)}
+        elif isinstance(src, TableMotion):
+            key = "motion.file"
+            rows = src.time <= end
+            if not np.any(rows):
+                rows = np.zeros_like(src.time, dtype=bool)
+                rows[0] = True
+            amp = {d: float(np.max(np.abs(src.columns[d][rows]))) for d in src.dofs}
+        else:                                           # any other source: sample it
+            ts = np.linspace(0.0, end, 201)
+            poses = np.array([src.sample(float(t)).pose for t in ts])
+            amp = {d: float(np.max(np.abs(poses[:, k]))) for k, d in enumerate(("surge", "sway", "heave",
+                                                                                "roll", "pitch", "yaw"))}
+        for d in ("roll", "pitch"):
+            a = amp.get(d, 0.0)
+            if a >= 0.5 * math.pi:
+                chk.fail(key, f"a {d} amplitude of {_g(a)} rad ({math.degrees(a):.1f} deg) turns the tank over",
+                         f"|{d}| < {0.5 * math.pi:.4f} rad (90 deg)")
+        tank = self.tank()
+        L3 = tank.lengths3()
+        f = self.data["fluid"]
+        # the liquid surface stays level in the earth frame: in the tilted tank it rises at the walls
+        rise = 0.5 * L3[0] * math.tan(amp.get("pitch", 0.0)) + 0.5 * L3[1] * math.tan(amp.get("roll", 0.0))
+        top = f["fill_height"] + (abs(f["surface_amplitude"]) if f["surface"] == "cosine" else 0.0)
+        H = tank.height
+        if top + rise > H:
+            if not tank.closed:
+                chk.fail(key, f"the tilt raises the liquid {rise:.3g} m at the walls, over the open tank's rim "
+                         f"(fill {_g(top)} m + {rise:.3g} m > tank height {_g(H)} m)",
+                         f"a tilt amplitude with fill + (L/2) tan(angle) <= {_g(H)} m, a lower fill, "
+                         "or tank.closed = true")
+            log.info("%s: the tilted liquid reaches the tank roof (fill %.4g m + rise %.4g m > H = %.4g m)",
+                     self.source, top, rise, H)
 
     # -- building -------------------------------------------------------------
     def tank(self) -> Tank:
@@ -352,25 +618,41 @@ class Case:
         return ProbeSet(solver, [WaveProbe(p["name"], tuple(p["position"])) for p in o["probes"]],
                         [PressureProbe(p["name"], tuple(p["position"])) for p in o["pressure_probes"]])
 
-    def motion(self):
+    def motion(self, _checker: _Checker | None = None):
+        """The motion source of ``[motion]`` (a fresh one per call; None without motion)."""
+        chk = _checker or _Checker(self.source)
         table = self.data.get("motion") or {}
         if not table or table.get("kind", "none") == "none":
-            extra = set(table) - {"kind"}
+            extra = sorted(str(k) for k in set(table) - {"kind"})
             if extra:
-                raise CaseError(f"{self.source}: motion.{sorted(extra)[0]}: not used with kind = \"none\"")
+                chk.fail(f"motion.{extra[0]}", "not used with kind = \"none\"",
+                         "kind = \"sine\" or \"table\" to move the tank")
             return None
         try:
             from .motion import motion_from_config
         except ImportError:  # pragma: no cover - motion module ships with the package
-            raise CaseError(f"{self.source}: motion: tank motion is not available in this build") from None
+            chk.fail("motion", "tank motion is not available in this build", "no [motion] table")
         try:
-            return motion_from_config(table, self.base_dir, self.data["gravity"])
+            src = motion_from_config(table, self.base_dir, self.data["gravity"])
+            if src is not None:
+                src.check_tank(self.tank())
         except CaseError as exc:
-            msg = str(exc)
-            raise CaseError(msg if msg.startswith(self.source) else f"{self.source}: {msg}") from None
+            msg = _motion_message(str(exc))
+            key = msg.split(":", 1)[0]
+            raise CaseError(f"{chk.where(key)}{msg[len(key):]}") from None
+        except (TypeError, ValueError, OSError) as exc:   # a value motion.py did not expect
+            chk.fail("motion", f"{type(exc).__name__}: {exc}", "see warp-isph cases show for [motion] tables")
+        return src
+
+    def to_dict(self) -> dict:
+        """The resolved case (every default filled in), JSON-serialisable; ``from_dict`` reads it back."""
+        return json.loads(json.dumps(self.data))
 
     def to_toml(self) -> str:
         """The case with every default filled in (``warp-isph cases show``)."""
         import tomli_w  # optional: only for printing
 
-        return tomli_w.dumps(self.data)
+        def drop_none(d):
+            return {k: drop_none(v) if isinstance(v, dict) else v for k, v in d.items() if v is not None}
+
+        return tomli_w.dumps(drop_none(self.data))

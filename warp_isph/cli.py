@@ -1,7 +1,9 @@
-"""Command line: ``warp-isph run | cases | usd-check | fmu``.
+"""Command line: ``warp-isph run | resume | cases | usd-check | fmu``.
 
 Exit codes: 0 success, 1 the run failed (blow-up, divergence; outputs kept),
-2 bad input (case file, override, arguments), 130 interrupted.
+2 bad input (case file, override, arguments, checkpoint), 130 interrupted
+(Ctrl-C / SIGTERM; a checkpoint is written, ``warp-isph resume DIR`` goes on).
+Errors are one line on stderr; ``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -13,12 +15,17 @@ from pathlib import Path
 
 from .errors import CaseError, SimulationError, WarpISPHError
 
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="warp-isph", description="Incompressible SPH sloshing on NVIDIA Warp")
-    p.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show tracebacks and debug logging")
+    p = argparse.ArgumentParser(prog="warp-isph", description="Incompressible SPH sloshing on NVIDIA Warp",
+                                parents=[common])
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run a case (built-in name or TOML path)")
+    r = sub.add_parser("run", help="run a case (built-in name or TOML path)", parents=[common])
     r.add_argument("case")
     r.add_argument("--out", default=None, help="output folder (default runs/<case name>)")
     r.add_argument("--device", default="cpu", help="cpu or cuda[:N] (default cpu)")
@@ -26,13 +33,26 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a case key, e.g. --set numerics.spacing=0.002 (repeatable)")
     r.add_argument("--usd", nargs="?", const="", default=None, metavar="PATH",
                    help="also write a USD animation (default DIR/animation.usdc)")
+    r.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
+                   help="write DIR/checkpoint.npz every SECONDS of simulated time (Ctrl-C and SIGTERM "
+                        "always write one); continue with warp-isph resume DIR")
     r.add_argument("--no-progress", action="store_true")
-    c = sub.add_parser("cases", help="list the built-in cases, or print one")
+    s = sub.add_parser("resume", help="continue an interrupted or failed run from DIR/checkpoint.npz",
+                       parents=[common])
+    s.add_argument("dir")
+    s.add_argument("--device", default=None, help="cpu or cuda[:N] (default: the checkpoint's)")
+    s.add_argument("--usd", default=None, metavar="PATH",
+                   help="write the frames from the checkpoint on to a new USD stage")
+    s.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
+                   help="checkpoint interval [s] (default: the run's)")
+    s.add_argument("--no-progress", action="store_true")
+    c = sub.add_parser("cases", help="list the built-in cases, or print one", parents=[common])
     c.add_argument("action", nargs="?", choices=["show"], default=None)
     c.add_argument("name", nargs="?")
-    u = sub.add_parser("usd-check", help="validate a USD stage written by warp-isph and summarise it")
+    u = sub.add_parser("usd-check", help="validate a USD stage written by warp-isph and summarise it",
+                       parents=[common])
     u.add_argument("path")
-    f = sub.add_parser("fmu", help="build an FMI 2.0 co-simulation FMU of a case")
+    f = sub.add_parser("fmu", help="build an FMI 2.0 co-simulation FMU of a case", parents=[common])
     f.add_argument("case")
     f.add_argument("-o", "--output", default="tank.fmu")
     f.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
@@ -45,42 +65,46 @@ def _cmd_cases(args) -> int:
     cases = builtin_cases()
     if args.action == "show":
         if not args.name:
-            raise CaseError("cases show: give a case name; built-in cases: " + ", ".join(sorted(cases)))
+            raise CaseError("cases show: give a case name; allowed: " + ", ".join(sorted(cases)))
         if args.name not in cases:
-            raise CaseError(f"unknown case {args.name!r}; built-in cases: {', '.join(sorted(cases))}")
+            raise CaseError(f"cases show: {args.name!r} is not a built-in case; allowed: {', '.join(sorted(cases))}")
         sys.stdout.write(cases[args.name].read_text())
-        return 0
+        return EXIT_OK
     for name, path in sorted(cases.items()):
         desc = Case.load(name).data["description"]
         print(f"{name:20s} {desc}")
-    return 0
+    return EXIT_OK
 
 
-def _cmd_run(args) -> int:
+def _device(name):
     import warp as wp
 
-    from .case import Case
-    from .runner import run_case
-
-    case = Case.load(args.case, args.overrides)
-    out = Path(args.out) if args.out else Path("runs") / case.name
     try:
-        device = wp.get_device(args.device)
+        return wp.get_device(name)
     except (ValueError, RuntimeError) as exc:
-        raise CaseError(f"--device {args.device}: {exc}; available: "
+        raise CaseError(f"--device {name}: {exc}; allowed: "
                         + ", ".join(str(d) for d in wp.get_devices())) from None
-    writers = []
-    if args.usd is not None:
-        try:
-            from warp_isph.adapters.usd import UsdWriter
-        except ImportError as exc:
-            raise CaseError(f"--usd: {exc}") from None
-        usd_path = Path(args.usd) if args.usd else out / "animation.usdc"
-        out.mkdir(parents=True, exist_ok=True)
-        writers.append(UsdWriter(usd_path))
-    summary = run_case(case, out, device=device, writers=writers,
-                       progress=None if not args.no_progress else False)
-    print(f"{summary['status']}: {case.name}, {summary['fluid_particles']} fluid particles, "
+
+
+def _out_dir(path: Path) -> Path:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CaseError(f"--out {path}: cannot create the folder ({exc.strerror or exc}); "
+                        "allowed: a writable folder") from None
+    return path
+
+
+def _usd_writer(path: Path):
+    try:
+        from warp_isph.adapters.usd import UsdWriter
+    except ImportError as exc:
+        raise CaseError(f"--usd: {exc}; allowed: install usd-core (pip install warp-isph[usd])") from None
+    return UsdWriter(path)
+
+
+def _report(summary: dict, name: str, out: Path) -> int:
+    print(f"{summary['status']}: {name}, {summary['fluid_particles']} fluid particles, "
           f"{summary['steps']} steps, t = {summary['simulated_time_s']:.4g} s, "
           f"wall {summary['wall_time_s']:.1f} s -> {out}")
     if "period_check" in summary:
@@ -90,64 +114,125 @@ def _cmd_run(args) -> int:
               f"{pc['amplitude_ratio_per_period']:.4f}, max volume change {100 * summary['max_volume_change']:.2f} %")
     if summary["status"] == "failed":
         print(f"error: {summary['reason']} (outputs so far kept in {out})", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     if summary["status"] == "interrupted":
-        print(f"interrupted: {summary['reason']} (outputs kept in {out})", file=sys.stderr)
-        return 130
-    return 0
+        print(f"interrupted: {summary['reason']}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_OK
+
+
+def _cmd_run(args) -> int:
+    from .case import Case
+    from .runner import _check_every, run_case
+
+    case = Case.load(args.case, args.overrides)
+    every = _check_every(args.checkpoint_every)
+    out = Path(args.out) if args.out else Path("runs") / case.name
+    device = _device(args.device)
+    _out_dir(out)
+    writers = []
+    if args.usd is not None:
+        writers.append(_usd_writer(Path(args.usd) if args.usd else out / "animation.usdc"))
+    summary = run_case(case, out, device=device, writers=writers,
+                       progress=None if not args.no_progress else False, checkpoint_every=every)
+    return _report(summary, case.name, out)
+
+
+def _cmd_resume(args) -> int:
+    from .runner import _check_every, resume_run
+
+    out = Path(args.dir)
+    if not out.is_dir():
+        raise CaseError(f"resume {out}: no such folder; allowed: the output folder of an interrupted run")
+    every = _check_every(args.checkpoint_every)
+    device = _device(args.device) if args.device is not None else None
+    writers = [_usd_writer(Path(args.usd))] if args.usd else []
+    summary = resume_run(out, device=device, writers=writers,
+                         progress=None if not args.no_progress else False, checkpoint_every=every)
+    return _report(summary, summary["case"], out)
 
 
 def _cmd_usd_check(args) -> int:
     try:
         from warp_isph.adapters.usd import check_stage
     except ImportError as exc:
-        raise CaseError(f"usd-check: {exc}") from None
+        raise CaseError(f"usd-check: {exc}; allowed: install usd-core (pip install warp-isph[usd])") from None
     if not Path(args.path).exists():
-        raise CaseError(f"usd-check: {args.path}: no such file")
+        raise CaseError(f"usd-check: {args.path}: no such file; allowed: a .usd, .usda or .usdc stage")
     res = check_stage(args.path)
     for k, v in res.items():
         if k != "errors":
             print(f"{k}: {v}")
     for e in res.get("errors", []):
         print(f"error: {e}", file=sys.stderr)
-    return 1 if res.get("errors") else 0
+    return EXIT_FAILED if res.get("errors") else EXIT_OK
 
 
 def _cmd_fmu(args) -> int:
     try:
         from warp_isph.adapters.fmi import build_fmu
     except ImportError as exc:
-        raise CaseError(f"fmu: {exc}") from None
+        raise CaseError(f"fmu: {exc}; allowed: install the FMI extras (pip install warp-isph[fmi])") from None
     path = build_fmu(args.case, args.output, args.overrides)
     print(f"wrote {path}")
-    return 0
+    return EXIT_OK
+
+
+class _StderrHandler(logging.Handler):
+    """Writes to whatever sys.stderr is when a record comes (so repeated in-process calls work)."""
+
+    def emit(self, record):
+        try:
+            sys.stderr.write(self.format(record) + "\n")
+        except Exception:  # noqa: BLE001 - logging must never raise
+            self.handleError(record)
+
+
+def _setup_logging(debug: bool) -> None:
+    logger = logging.getLogger("warp_isph")
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        h = _StderrHandler()
+        h.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+        logger.addHandler(h)
+        logger.propagate = False
+    logger.setLevel(logging.DEBUG if debug else logging.WARNING)
 
 
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:           # argparse: usage error (2) or --help (0)
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    debug = getattr(args, "debug", False)
     import warp as wp
 
-    wp.config.log_level = wp.LOG_INFO if args.debug else wp.LOG_WARNING
-    logging.basicConfig(level=logging.DEBUG if args.debug else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    commands = {"run": _cmd_run, "cases": _cmd_cases, "usd-check": _cmd_usd_check, "fmu": _cmd_fmu}
+    wp.config.log_level = wp.LOG_INFO if debug else wp.LOG_WARNING
+    _setup_logging(debug)
+    commands = {"run": _cmd_run, "resume": _cmd_resume, "cases": _cmd_cases, "usd-check": _cmd_usd_check,
+                "fmu": _cmd_fmu}
     try:
         return commands[args.command](args)
     except CaseError as exc:
-        if args.debug:
+        if debug:
             raise
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except SimulationError as exc:
-        if args.debug:
+        return EXIT_BAD_INPUT
+    except (SimulationError, WarpISPHError) as exc:
+        if debug:
             raise
         print(f"error: {exc}", file=sys.stderr)
-        return 1
-    except WarpISPHError as exc:
-        if args.debug:
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        if debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback with --debug
+        if debug:
+            raise
+        print(f"error: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+              file=sys.stderr)
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":

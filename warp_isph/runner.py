@@ -1,11 +1,29 @@
 """The run loop: a :class:`Simulation` built from a case, stepped to output times,
-writing CSV (and optional USD) frames, with guards and a summary."""
+writing CSV (and optional USD) frames, with guards, checkpoints and a summary.
+
+Guards (:meth:`Simulation.check`, at every output frame, one small host read):
+NaN/inf in any particle field or in the loads, fluid particles outside the
+tank, a pressure solve that hit its iteration limit, a neighbour-list
+overflow; and at every step a time step below the floor ``numerics.dt_min``.
+Any of them stops the run with ``status: "failed"`` and the reason.
+
+Checkpoints (``checkpoint.npz`` in the output folder, written atomically, with
+a readable ``checkpoint.json`` beside it) hold everything needed to continue
+bit for bit: particle arrays, the solver's read-out and statistics buffers
+(the CG warm start is the state's pressure), time, step counters, the tank
+motion's control, the output cursor, the CSV sizes, the accumulated
+diagnostics and the resolved case. :func:`resume_run` continues a run from
+its checkpoint and appends to its CSVs, which then equal an uninterrupted
+run's on the same device.
+"""
 
 from __future__ import annotations
 
+import csv
 import json
 import logging
 import math
+import os
 import signal
 import sys
 import time as _time
@@ -15,20 +33,70 @@ import numpy as np
 import warp as wp
 
 from .case import Case
-from .errors import SimulationError
+from .errors import CaseError, SimulationError
 from .frames import Frame, RunInfo
-from .outputs import CsvWriter
+from .kernels.cg import FAILURES as _CG_FAILURES
+from .outputs import CsvWriter, _CsvFile
 from .probes import ProbeSet, WaveProbe
 from .solver_isph import SolverISPH
 
 log = logging.getLogger(__name__)
+
+CHECKPOINT_NAME = "checkpoint.npz"
+CHECKPOINT_FORMAT = "warp_isph checkpoint"
+CHECKPOINT_VERSION = 1
+DT_FLOOR_FACTOR = 1.0e-3
+_CSV_NAMES = ("loads.csv", "probes.csv")
+_BIG = 1.0e30
+
+# health counters (one int32 array, one host read per check)
+_H_X, _H_V, _H_RHO, _H_P, _H_OUT, _H_FIRST_OUT, _H_LOADS, _H_CG, _H_OVERFLOW = range(9)
+_H_SIZE = 9
+_FIELDS = ("particle_x", "particle_v", "particle_rho", "particle_p")
+
+
+@wp.kernel
+def _state_health(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                  p: wp.array(dtype=float), n_fluid: int, lo: wp.vec3, hi: wp.vec3,
+                  out: wp.array(dtype=wp.int32)):
+    """Counts non-finite values per field and fluid particles outside [lo, hi] (integer atomics)."""
+    i = wp.tid()
+    xi = x[i]
+    if not wp.isfinite(xi):
+        wp.atomic_add(out, 0, 1)
+    elif i < n_fluid:
+        if (xi[0] < lo[0] or xi[0] > hi[0] or xi[1] < lo[1] or xi[1] > hi[1]
+                or xi[2] < lo[2] or xi[2] > hi[2]):
+            wp.atomic_add(out, 4, 1)
+            wp.atomic_min(out, 5, i)
+    if not wp.isfinite(v[i]):
+        wp.atomic_add(out, 1, 1)
+    if not wp.isfinite(rho[i]):
+        wp.atomic_add(out, 2, 1)
+    if not wp.isfinite(p[i]):
+        wp.atomic_add(out, 3, 1)
+
+
+@wp.kernel
+def _solver_health(loads: wp.array(dtype=wp.float64), n_loads: int, cg_flags: wp.array(dtype=wp.int32),
+                   cg_failures: int, overflow: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.int32)):
+    bad = int(0)
+    for k in range(n_loads):
+        if not wp.isfinite(loads[k]):
+            bad += 1
+    out[6] = bad
+    out[7] = cg_flags[cg_failures]
+    out[8] = overflow[0]
 
 
 class Simulation:
     """A case made ready to step: model, solver, states, control, probes, motion.
 
     ``advance(t_end)`` steps exactly to ``t_end`` with even sub-steps no longer
-    than the stable (or the case's fixed) time step.
+    than the stable (or the case's fixed) time step. ``check()`` raises
+    :class:`SimulationError` with the reason when the state is broken;
+    ``checkpoint_data()`` / ``restore()`` save and load everything a step
+    depends on.
     """
 
     def __init__(self, case: Case, device=None):
@@ -48,8 +116,19 @@ class Simulation:
         self._volume_probes = self._make_volume_probes()
         self.volume0 = None
         self.max_volume_change = 0.0
+        self.control_time = 0.0
         if self.motion is not None:
             self.motion.apply(self.control, 0.0)
+        self._health = wp.zeros(_H_SIZE, dtype=wp.int32, device=self.model.device)
+        init = np.zeros(_H_SIZE, dtype=np.int32)
+        init[_H_FIRST_OUT] = np.iinfo(np.int32).max
+        self._health_init = wp.array(init, dtype=wp.int32, device=self.model.device)
+        self._bounds = self._tank_bounds()
+        self.dt_floor = 0.0
+        if self.fixed_dt <= 0.0:
+            floor = case.data["numerics"].get("dt_min", 0.0)
+            self.dt_floor = floor if floor > 0.0 else DT_FLOOR_FACTOR * self.solver.stable_dt(self.state,
+                                                                                              self.control)
 
     # -- stepping -----------------------------------------------------------
     def _make_volume_probes(self) -> tuple[ProbeSet, float]:
@@ -62,6 +141,17 @@ class Simulation:
         area = float(np.prod([L / n for n, L in zip(n_per, sizes)]))
         return ProbeSet(self.solver, [WaveProbe(f"v{k}", tuple(p)) for k, p in enumerate(pts)]), area
 
+    def _tank_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Box a fluid particle must stay in (half a spacing of slack; an open tank has no lid)."""
+        m = self.model
+        L = m.tank.lengths3()
+        slack = 0.5 * m.spacing
+        lo = np.array([-0.5 * L[0], -0.5 * L[1], 0.0]) - slack
+        hi = np.array([0.5 * L[0], 0.5 * L[1], L[2]]) + slack
+        if not m.tank.closed:
+            hi[2] = _BIG
+        return lo, hi
+
     def volume(self) -> float:
         """Liquid volume from the free-surface profile [m^3] (2D: m^2), NaN columns skipped."""
         probes, area = self._volume_probes
@@ -73,21 +163,36 @@ class Simulation:
         if self.fixed_dt > 0.0:
             return self.fixed_dt
         dt = self.solver.stable_dt(self.state, self.control)
-        if not math.isfinite(dt) or dt < 1e-9:
-            raise SimulationError(f"time step collapsed to {dt:.3g} s at t = {self.time:.6g} s "
-                                  "(velocities blew up)")
+        if not math.isfinite(dt) or dt < self.dt_floor:
+            raise SimulationError(f"the time step collapsed to {dt:.3g} s, below the floor {self.dt_floor:.3g} s "
+                                  f"(numerics.dt_min), at t = {self.time:.6g} s: the velocities blew up")
         return dt
 
     def step(self, dt: float) -> None:
         if self.motion is not None:
-            self.motion.apply(self.control, self.time + 0.5 * dt)
+            self.control_time = self.time + 0.5 * dt
+            self.motion.apply(self.control, self.control_time)
+            self._check_control()
         self.solver.step(self.state, self._scratch, self.control, dt)
         self.state, self._scratch = self._scratch, self.state
         self.time += dt
         self.steps += 1
 
-    def advance(self, t_end: float, should_stop=None) -> None:
-        """Step to exactly ``t_end`` [s] (even sub-steps)."""
+    def _check_control(self) -> None:
+        c = self.control
+        fm = c.motion
+        vals = np.concatenate([np.ravel(c.rotation), np.ravel(c.origin),
+                               [float(a) for vec in (fm.accel, fm.omega, fm.omega_dot) for a in vec]])
+        if not np.all(np.isfinite(vals)):
+            raise SimulationError(f"the tank motion became NaN/inf at t = {self.control_time:.6g} s "
+                                  "(check the motion input)")
+
+    def advance(self, t_end: float, should_stop=None, on_step=None) -> None:
+        """Step to exactly ``t_end`` [s] (even sub-steps).
+
+        should_stop(): checked before every step; True returns at once (at a step boundary).
+        on_step(): called after every step (the run loop writes checkpoints from it).
+        """
         while self.time < t_end - 1e-12:
             if should_stop is not None and should_stop():
                 return
@@ -95,35 +200,57 @@ class Simulation:
             remaining = t_end - self.time
             n = max(1, math.ceil(remaining / dt - 1e-9))
             self.step(remaining / n)
+            if on_step is not None:
+                on_step()
         if self.motion is not None:
+            self.control_time = self.time
             self.motion.apply(self.control, self.time)
 
-    # -- read-outs ----------------------------------------------------------
-    def check(self) -> None:
-        """Stop with a clear reason if the state is broken (host sync)."""
-        loads = self.solver.loads()
-        if not (np.all(np.isfinite(loads.force)) and np.all(np.isfinite(loads.moment))):
-            raise SimulationError(f"loads became NaN/inf at t = {self.time:.6g} s")
-        x = self.state.particle_x.numpy()[: self.model.n_fluid]
-        if not np.all(np.isfinite(x)):
-            raise SimulationError(f"particle positions became NaN/inf at t = {self.time:.6g} s")
-        L = self.model.tank.lengths3()
-        lo = np.array([-0.5 * L[0], -0.5 * L[1], 0.0]) - 0.5 * self.model.spacing
-        hi = np.array([0.5 * L[0], 0.5 * L[1], L[2]]) + 0.5 * self.model.spacing
-        out = np.any((x < lo) | (x > hi), axis=1)
-        if self.model.dim == 2:
-            out = np.any((x[:, [0, 2]] < lo[[0, 2]]) | (x[:, [0, 2]] > hi[[0, 2]]), axis=1) \
-                if self.model.tank.plane == "xz" else np.any((x[:, 1:] < lo[1:]) | (x[:, 1:] > hi[1:]), axis=1)
-        if np.any(out):
-            raise SimulationError(f"{int(out.sum())} fluid particle(s) left the tank at t = {self.time:.6g} s")
-        st = self.solver.stats()
-        if st["failures"]:
-            raise SimulationError(f"the pressure solve did not converge within numerics.ppe_max_iterations = "
-                                  f"{self.config.ppe_max_iterations} at t = {self.time:.6g} s")
-        if st["neighbour_overflow"]:
-            raise SimulationError(f"a particle had {st['neighbour_overflow']} neighbours, more than the list's "
-                                  f"{self.solver.max_nbrs} (particles clumped); raise numerics.max_neighbours")
+    # -- guards -------------------------------------------------------------
+    def health(self) -> dict[str, int]:
+        """Counts of what can break a run (one small host read): non-finite values per
+        field and in the loads, fluid particles outside the tank, CG failures, neighbour overflow."""
+        m, s = self.model, self.solver
+        dev = m.device
+        lo, hi = self._bounds
+        wp.copy(self._health, self._health_init)
+        st = self.state
+        wp.launch(_state_health, dim=m.n, inputs=[st.particle_x, st.particle_v, st.particle_rho, st.particle_p,
+                                                  m.n_fluid, wp.vec3(*lo), wp.vec3(*hi)],
+                  outputs=[self._health], device=dev)
+        total = s.load_reduce.total
+        wp.launch(_solver_health, dim=1, inputs=[total, total.shape[0], s.cg.flags, int(_CG_FAILURES), s.overflow],
+                  outputs=[self._health], device=dev)
+        h = self._health.numpy()
+        return {"particle_x": int(h[_H_X]), "particle_v": int(h[_H_V]), "particle_rho": int(h[_H_RHO]),
+                "particle_p": int(h[_H_P]), "outside": int(h[_H_OUT]), "first_outside": int(h[_H_FIRST_OUT]),
+                "loads": int(h[_H_LOADS]), "cg_failures": int(h[_H_CG]), "neighbour_overflow": int(h[_H_OVERFLOW])}
 
+    def check(self) -> None:
+        """Stop with a clear reason (:class:`SimulationError`) if the state is broken."""
+        h = self.health()
+        t = f"t = {self.time:.6g} s"
+        bad = [f"{name} ({h[name]} particle(s))" for name in _FIELDS if h[name]]
+        if bad:
+            raise SimulationError(f"NaN/inf values at {t} in {', '.join(bad)}: the run blew up "
+                                  "(try a smaller numerics.cfl or numerics.dt, or a finer numerics.spacing)")
+        if h["loads"]:
+            raise SimulationError(f"the loads became NaN/inf at {t}: the run blew up")
+        if h["outside"]:
+            i = h["first_outside"]
+            x = self.state.particle_x.numpy()[i]
+            raise SimulationError(f"{h['outside']} fluid particle(s) left the tank at {t} (particle {i} at "
+                                  f"({x[0]:.4g}, {x[1]:.4g}, {x[2]:.4g}) m, tank frame): the run blew up or "
+                                  "the liquid spilled")
+        if h["cg_failures"]:
+            raise SimulationError(f"the pressure solve did not converge within numerics.ppe_max_iterations = "
+                                  f"{self.config.ppe_max_iterations} ({h['cg_failures']} solve(s) up to {t}); "
+                                  "raise numerics.ppe_max_iterations or numerics.ppe_tolerance")
+        if h["neighbour_overflow"]:
+            raise SimulationError(f"a particle had {h['neighbour_overflow']} neighbours at {t}, more than the "
+                                  f"list's {self.solver.max_nbrs} (particles clumped); raise numerics.max_neighbours")
+
+    # -- read-outs ----------------------------------------------------------
     def sample_diagnostics(self) -> None:
         ratio = self.solver.ratio.numpy()[: self.model.n_fluid]
         interior = self.solver.dirichlet.numpy()[: self.model.n_fluid] == 0
@@ -154,9 +281,170 @@ class Simulation:
                        wall_positions=m.initial_x[m.n_fluid:].copy(),
                        end_time=self.case.data["numerics"]["end_time"])
 
+    # -- checkpoint -----------------------------------------------------------
+    def checkpoint_data(self) -> tuple[dict[str, np.ndarray], dict]:
+        """Everything the next step depends on: (arrays, JSON-able metadata)."""
+        s, cg = self.solver, self.solver.cg
+        arrays = {f"state.{k}": v for k, v in self.state.to_numpy().items()}
+        arrays.update({
+            "solver.ratio": s.ratio.numpy().copy(), "solver.dirichlet": s.dirichlet.numpy().copy(),
+            "solver.load_total": s.load_reduce.total.numpy().copy(), "solver.overflow": s.overflow.numpy().copy(),
+            "cg.flags": cg.flags.numpy().copy(), "cg.sc": cg.sc.numpy().copy(),
+        })
+        c = self.control
+        fm = c.motion
+        meta = {
+            "time": self.time, "steps": self.steps, "solver_steps": s.steps, "dt_floor": self.dt_floor,
+            "n": self.model.n, "n_fluid": self.model.n_fluid,
+            "diagnostics": {"max_density_error": self.max_density_error, "volume0": self.volume0,
+                            "max_volume_change": self.max_volume_change},
+            "control": {"time": self.control_time, "rotation": c.rotation.tolist(), "origin": c.origin.tolist(),
+                        "accel": [float(a) for a in fm.accel], "omega": [float(a) for a in fm.omega],
+                        "omega_dot": [float(a) for a in fm.omega_dot]},
+            "motion": self._motion_state(),
+        }
+        return arrays, meta
 
+    def _motion_state(self) -> dict | None:
+        if self.motion is None:
+            return None
+        out = {"source": type(self.motion).__name__, "time": self.control_time}
+        try:
+            out["pose"] = self.motion.sample(self.control_time).pose.tolist()
+        except Exception:  # noqa: BLE001 - informative only
+            pass
+        for name in ("pose", "vel", "acc"):          # a streamed source keeps what was set last
+            val = getattr(self.motion, name, None)
+            if isinstance(val, np.ndarray):
+                out[f"set_{name}"] = val.tolist()
+        return out
+
+    def restore(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
+        """Load what :meth:`checkpoint_data` saved (same case; any device)."""
+        if meta["n"] != self.model.n or meta["n_fluid"] != self.model.n_fluid:
+            raise CaseError(f"checkpoint: {meta['n']} particles but the case builds {self.model.n}; "
+                            "allowed: the checkpoint of this case")
+        self.state.from_numpy({k: arrays[f"state.{k}"] for k in _FIELDS})
+        s = self.solver
+        s.ratio.assign(arrays["solver.ratio"])
+        s.dirichlet.assign(arrays["solver.dirichlet"])
+        s.load_reduce.total.assign(arrays["solver.load_total"])
+        s.overflow.assign(arrays["solver.overflow"])
+        s.cg.flags.assign(arrays["cg.flags"])
+        s.cg.sc.assign(arrays["cg.sc"])
+        s.steps = int(meta["solver_steps"])
+        self.time = float(meta["time"])
+        self.steps = int(meta["steps"])
+        self.dt_floor = float(meta["dt_floor"])
+        d = meta["diagnostics"]
+        self.max_density_error = float(d["max_density_error"])
+        self.volume0 = d["volume0"]
+        self.max_volume_change = float(d["max_volume_change"])
+        c = meta["control"]
+        self.control_time = float(c["time"])
+        mot = meta.get("motion") or {}
+        if self.motion is not None:
+            for name in ("pose", "vel", "acc"):
+                if f"set_{name}" in mot and isinstance(getattr(self.motion, name, None), np.ndarray):
+                    setattr(self.motion, name, np.asarray(mot[f"set_{name}"], dtype=np.float64))
+        self.control.set_motion(rotation=np.asarray(c["rotation"]), origin=np.asarray(c["origin"]),
+                                accel=tuple(c["accel"]), omega=tuple(c["omega"]), omega_dot=tuple(c["omega_dot"]))
+
+
+# -- checkpoint files ------------------------------------------------------------
+def _atomic_write(path: Path, write) -> None:
+    """Write ``path`` through a temporary file in the same folder and os.replace it."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _write_json(path: Path, data: dict) -> None:
+    _atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=2).encode()))
+
+
+def write_checkpoint(out_dir: Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
+    """``out_dir/checkpoint.npz`` (everything; atomic) and ``checkpoint.json`` (the metadata, to read)."""
+    out_dir = Path(out_dir)
+    meta = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **meta}
+    text = json.dumps(meta)
+    path = out_dir / CHECKPOINT_NAME
+    _atomic_write(path, lambda fh: np.savez(fh, meta=np.array(text), **arrays))
+    _write_json(out_dir / "checkpoint.json", meta)
+    return path
+
+
+def read_checkpoint(out_dir: Path) -> tuple[dict[str, np.ndarray], dict]:
+    """(arrays, metadata) of ``out_dir/checkpoint.npz``; CaseError when missing or unreadable."""
+    path = Path(out_dir) / CHECKPOINT_NAME
+    if not path.is_file():
+        raise CaseError(f"{out_dir}: no {CHECKPOINT_NAME}; allowed: the output folder of a run that was "
+                        "interrupted or ran with --checkpoint-every")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays.pop("meta")))
+    except Exception as exc:  # noqa: BLE001 - any damage is the same message
+        raise CaseError(f"{path}: unreadable checkpoint ({type(exc).__name__}: {exc}); allowed: a checkpoint "
+                        "written by warp-isph") from None
+    if meta.get("format") != CHECKPOINT_FORMAT or meta.get("version") != CHECKPOINT_VERSION:
+        raise CaseError(f"{path}: not a warp_isph checkpoint of version {CHECKPOINT_VERSION}; allowed: a "
+                        "checkpoint written by this version of warp-isph")
+    return arrays, meta
+
+
+# -- output files -------------------------------------------------------------------
+class _AppendCsvFile(_CsvFile):
+    """A CSV file of an interrupted run, cut back to its size at the checkpoint and appended to."""
+
+    def __init__(self, path: Path, size: int):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise CaseError(f"{self.path}: missing; allowed: the output folder of the checkpointed run")
+        have = self.path.stat().st_size
+        if have < size:
+            raise CaseError(f"{self.path}: {have} bytes, shorter than at the checkpoint ({size} bytes); "
+                            "allowed: the files the checkpointed run wrote")
+        with open(self.path, "r+b") as fh:
+            fh.truncate(size)
+            if size:
+                fh.seek(size - 1)
+                if fh.read(1) != b"\n":
+                    raise CaseError(f"{self.path}: does not end with a full row at the checkpoint; "
+                                    "allowed: the files the checkpointed run wrote")
+        self._fh = open(self.path, "a", newline="")
+        self._w = csv.writer(self._fh)
+
+
+class _CsvOutputs(CsvWriter):
+    """CsvWriter that can continue the files of a checkpointed run."""
+
+    def __init__(self, out_dir, probe_names, units, resume_sizes: dict | None = None):
+        super().__init__(out_dir, probe_names, units)
+        self._resume_sizes = resume_sizes
+
+    def open(self, info: RunInfo) -> None:
+        if self._resume_sizes is None:
+            super().open(info)
+            return
+        self._loads = _AppendCsvFile(self.out_dir / "loads.csv", self._resume_sizes["loads.csv"])
+        self._probes = _AppendCsvFile(self.out_dir / "probes.csv", self._resume_sizes["probes.csv"])
+
+    def sizes(self) -> dict[str, int]:
+        return {name: (self.out_dir / name).stat().st_size for name in _CSV_NAMES}
+
+
+# -- signals and progress ----------------------------------------------------------
 class _StopFlag:
-    """SIGINT / SIGTERM stop the run at the next step boundary."""
+    """SIGINT / SIGTERM stop the run at the next step boundary; a second SIGINT stops at once."""
 
     def __init__(self):
         self.reason = None
@@ -166,11 +454,13 @@ class _StopFlag:
         for sig in (signal.SIGINT, signal.SIGTERM):
             try:
                 self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:      # not the main thread
+            except ValueError:      # not the main thread: no signal handling
                 pass
         return self
 
     def _handler(self, signum, _frame):
+        if self.reason is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
         self.reason = signal.Signals(signum).name
 
     def __exit__(self, *exc):
@@ -201,105 +491,259 @@ def _progress(enabled: bool):
     return show
 
 
-def run_case(case: Case, out_dir: Path, device=None, writers=(), progress: bool | None = None) -> dict:
+# -- the run loop ----------------------------------------------------------------------
+def _check_every(value) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not (math.isfinite(v) and v > 0.0):
+        raise CaseError(f"--checkpoint-every: {value!r} is out of range; allowed: a number > 0 [s] of simulated time")
+    return v
+
+
+class _Run:
+    def __init__(self, sim: Simulation, out_dir: Path, writers, progress, checkpoint_every, resume=None):
+        self.sim = sim
+        self.case = sim.case
+        self.out_dir = Path(out_dir)
+        self.writers = list(writers)
+        self.every = checkpoint_every
+        self.interval = self.case.data["output"]["interval"]
+        self.end = self.case.data["numerics"]["end_time"]
+        names = sim.probes.names
+        self.names = names
+        units = {p.name: "m" for p in sim.probes.waves} | {p.name: "Pa" for p in sim.probes.pressures}
+        r = resume or {}
+        self.csv = _CsvOutputs(self.out_dir, names, units, r.get("csv"))
+        self.show = _progress(sys.stderr.isatty() if progress is None else progress)
+        self.k = int(r.get("next_frame", 0))
+        self.frames = int(r.get("frames", 0))
+        self.wall_before = float(r.get("wall_time_s", 0.0))
+        self.restarts = int(r.get("restarts", 0))
+        self.next_ckpt = r.get("next_checkpoint")
+        if self.every is not None and (self.next_ckpt is None or r.get("checkpoint_every") != self.every):
+            self.next_ckpt = self._following(sim.time)
+        self.last_ckpt = r.get("last_checkpoint")
+        cols = ["time", *names, "fx", "fy", "fz"]
+        hist = r.get("history")
+        self.history = {c: (list(map(float, hist[:, j])) if hist is not None else []) for j, c in enumerate(cols)}
+        self.wall0 = _time.perf_counter()
+
+    def _frame_time(self, k: int) -> float:
+        """Time of output frame k; the frame at the end time is the last."""
+        return min(self.end, k * self.interval)
+
+    def _following(self, t: float) -> float:
+        return (math.floor(t / self.every + 1e-9) + 1) * self.every
+
+    # checkpoints
+    def checkpoint(self) -> None:
+        arrays, meta = self.sim.checkpoint_data()
+        cols = list(self.history)
+        arrays["history"] = np.array([self.history[c] for c in cols], dtype=np.float64).T.reshape(-1, len(cols))
+        meta.update({
+            "next_frame": self.k, "frames": self.frames, "csv": self.csv.sizes(), "history_columns": cols,
+            "checkpoint_every": self.every, "next_checkpoint": self.next_ckpt,
+            "wall_time_s": self.wall_before + _time.perf_counter() - self.wall0, "restarts": self.restarts,
+            "case": self.case.to_dict(), "case_source": self.case.source, "case_base_dir": str(self.case.base_dir),
+            "device": str(self.sim.model.device), "warp_version": wp.__version__,
+        })
+        write_checkpoint(self.out_dir, arrays, meta)
+        self.last_ckpt = self.sim.time
+        log.info("checkpoint at t = %.6g s in %s", self.sim.time, self.out_dir / CHECKPOINT_NAME)
+
+    def maybe_checkpoint(self) -> None:
+        if self.every is not None and self.sim.time >= self.next_ckpt - 1e-12:
+            self.next_ckpt = self._following(self.sim.time)
+            self.checkpoint()
+
+    # frames
+    def write_frame(self) -> None:
+        sim = self.sim
+        sim.check()
+        sim.sample_diagnostics()
+        loads = sim.solver.loads()
+        values = sim.probes.evaluate(sim.state)
+        self.csv.write_loads(sim.time, loads, sim.control.rotation)
+        self.csv.write_probes(sim.time, values)
+        if self.writers:
+            frame = sim.frame(self.k)
+            for w in self.writers:
+                w.write(frame)
+        self.frames += 1
+        self.k += 1
+        h = self.history
+        h["time"].append(sim.time)
+        for n in self.names:
+            h[n].append(values[n])
+        for c, v in zip(("fx", "fy", "fz"), loads.force):
+            h[c].append(float(v))
+        self.show(sim.time, self.end, sim.steps)
+
+    def run(self) -> dict:
+        # the stop flag covers the clean-up too: a signal then cannot cut a file in half
+        with _StopFlag() as stop:
+            return self._run(stop)
+
+    def _run(self, stop: _StopFlag) -> dict:
+        sim = self.sim
+        status, reason, error = "completed", None, None
+        opened = []
+        _write_json(self.out_dir / "summary.json", self.summary("running", None))
+        try:
+            info = sim.run_info(self.interval)
+            for w in [self.csv, *self.writers]:
+                w.open(info)
+                opened.append(w)
+            while not (self.k > 0 and self._frame_time(self.k - 1) >= self.end - 1e-9):
+                t_k = self._frame_time(self.k)
+                if sim.time >= t_k - 1e-12:
+                    self.write_frame()
+                    self.maybe_checkpoint()
+                    continue
+                sim.advance(t_k, should_stop=stop, on_step=self.maybe_checkpoint)
+                if stop():
+                    self.checkpoint()
+                    status = "interrupted"
+                    reason = (f"stopped by {stop.reason} at t = {sim.time:.6g} s; checkpoint "
+                              f"{self.out_dir / CHECKPOINT_NAME} (continue with: warp-isph resume {self.out_dir})")
+                    break
+        except SimulationError as exc:
+            status, reason = "failed", str(exc)
+            log.info("run failed: %s", exc)
+        except KeyboardInterrupt as exc:
+            status, reason, error = "interrupted", "interrupted twice: stopped at once, no new checkpoint", exc
+        except Exception as exc:  # noqa: BLE001 - recorded, then raised again
+            status, reason, error = "failed", f"internal error: {type(exc).__name__}: {exc}", exc
+        finally:
+            for w in opened:
+                try:
+                    w.close()
+                except Exception:  # noqa: BLE001 - a writer failing to close must not hide the run's outcome
+                    log.exception("closing %s failed", type(w).__name__)
+            self.show(sim.time, self.end, sim.steps, done=True)
+        if self.last_ckpt is not None and (status == "failed" or error is not None):
+            reason += f" (last checkpoint at t = {self.last_ckpt:.6g} s)"
+        summary = self.summary(status, reason)
+        _write_json(self.out_dir / "summary.json", summary)
+        if error is None and self.case.data["output"]["report"] and self.frames > 1:
+            try:
+                from .report import write_report
+                summary.update(write_report(self.case, sim, self.history, self.out_dir / "report.png"))
+                _write_json(self.out_dir / "summary.json", summary)
+            except ImportError:
+                log.warning("matplotlib is not installed: no report.png (pip install warp-isph[report])")
+            except Exception as exc:  # noqa: BLE001 - the run's outputs stand without the plot
+                log.warning("report.png failed: %s: %s", type(exc).__name__, exc)
+        if error is not None:
+            raise error
+        return summary
+
+    def summary(self, status: str, reason) -> dict:
+        sim = self.sim
+        m = sim.model
+        st = sim.solver.cg.stats()
+        session = _time.perf_counter() - self.wall0
+        wall = self.wall_before + session
+        out = {
+            "status": status,
+            "reason": reason,
+            "case": sim.case.name,
+            "case_source": sim.case.source,
+            "dimension": m.dim,
+            "fluid_particles": m.n_fluid,
+            "wall_particles": m.n_wall,
+            "spacing_m": m.spacing,
+            "liquid_mass_kg": m.liquid_mass,
+            "liquid_mass_unit": "kg/m (per metre of out-of-plane width)" if m.dim == 2 else "kg",
+            "steps": sim.steps,
+            "frames": self.frames,
+            "simulated_time_s": sim.time,
+            "wall_time_s": wall,
+            "fluid_particle_steps_per_s": m.n_fluid * sim.steps / wall if wall > 0 else None,
+            "ppe_iterations_mean": st["iterations_mean"],
+            "ppe_iterations_max": st["iterations_max"],
+            "max_density_error": sim.max_density_error,
+            "max_volume_change": sim.max_volume_change,
+            "device": str(m.device),
+            "warp_version": wp.__version__,
+            "frame": "tank frame, right-handed, z up, origin at the centre of the tank floor",
+            "units": "SI",
+        }
+        if self.last_ckpt is not None:
+            out["checkpoint"] = {"path": str(self.out_dir / CHECKPOINT_NAME), "time_s": self.last_ckpt}
+        if self.restarts:
+            out["restarts"] = self.restarts
+        return out
+
+
+WALL_TIME_KEYS = ("wall_time_s", "fluid_particle_steps_per_s")
+"""summary.json fields that differ between otherwise identical runs."""
+
+
+def run_case(case: Case, out_dir: Path, device=None, writers=(), progress: bool | None = None,
+             checkpoint_every: float | None = None) -> dict:
     """Run ``case`` to its end time, writing outputs into ``out_dir``; returns the summary.
 
     The summary (also ``summary.json``) has ``status`` "completed", "failed"
-    (with ``reason``) or "interrupted". CSV rows are flushed per output frame
-    and every writer is closed whatever happens, so what was written stays valid.
+    (with ``reason``) or "interrupted" (SIGINT/SIGTERM: the run stops at the
+    next step boundary and writes a checkpoint). CSV rows are flushed per
+    output frame and every writer is closed whatever happens, so what was
+    written stays valid. ``checkpoint_every`` [s of simulated time] also
+    writes a checkpoint whenever the time passes a multiple of it.
     """
+    every = _check_every(checkpoint_every)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    wall0 = _time.perf_counter()
+    for stale in (out_dir / CHECKPOINT_NAME, out_dir / "checkpoint.json"):
+        if stale.exists():
+            stale.unlink()              # a fresh run: an old checkpoint would not match its outputs
     sim = Simulation(case, device)
-    interval = case.data["output"]["interval"]
-    end = case.data["numerics"]["end_time"]
-    names = sim.probes.names
-    units = {p.name: "m" for p in sim.probes.waves} | {p.name: "Pa" for p in sim.probes.pressures}
-    csv_writer = CsvWriter(out_dir, names, units)
-    all_writers = [csv_writer, *writers]
-    info = sim.run_info(interval)
-    status, reason = "completed", None
-    show = _progress(sys.stderr.isatty() if progress is None else progress)
-    frames = 0
-    history = {"time": [], **{n: [] for n in names}, "fx": [], "fy": [], "fz": []}
-    try:
-        for w in all_writers:
-            w.open(info)
-        with _StopFlag() as stop:
-            k = 0
-            while True:
-                sim.check()
-                sim.sample_diagnostics()
-                loads = sim.solver.loads()
-                values = sim.probes.evaluate(sim.state)
-                csv_writer.write_loads(sim.time, loads, sim.control.rotation)
-                csv_writer.write_probes(sim.time, values)
-                frame = sim.frame(k)
-                for w in writers:
-                    w.write(frame)
-                frames += 1
-                history["time"].append(sim.time)
-                for n in names:
-                    history[n].append(values[n])
-                for c, v in zip(("fx", "fy", "fz"), loads.force):
-                    history[c].append(float(v))
-                show(sim.time, end, sim.steps)
-                if sim.time >= end - 1e-9:
-                    break
-                k += 1
-                sim.advance(min(end, k * interval), should_stop=stop)
-                if stop():
-                    status, reason = "interrupted", f"stopped by {stop.reason} at t = {sim.time:.6g} s"
-                    break
-    except SimulationError as exc:
-        status, reason = "failed", str(exc)
-        log.error("run failed: %s", exc)
-    finally:
-        for w in all_writers:
-            try:
-                w.close()
-            except Exception:  # noqa: BLE001 - a writer failing to close must not hide the run's outcome
-                log.exception("closing %s failed", type(w).__name__)
-        show(sim.time, end, sim.steps, done=True)
-    wall = _time.perf_counter() - wall0
-    summary = _summary(sim, status, reason, wall, frames)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-    if case.data["output"]["report"] and frames > 1:
+    return _Run(sim, out_dir, writers, progress, every).run()
+
+
+def load_checkpoint_case(out_dir: Path) -> tuple[Case, dict[str, np.ndarray], dict]:
+    """The case stored in ``out_dir``'s checkpoint, with the checkpoint itself."""
+    arrays, meta = read_checkpoint(out_dir)
+    case = Case.from_dict(meta["case"], meta.get("case_source", "<checkpoint>"),
+                          Path(meta.get("case_base_dir", ".")))
+    return case, arrays, meta
+
+
+def resume_run(out_dir: Path, device=None, writers=(), progress: bool | None = None,
+               checkpoint_every: float | None = None) -> dict:
+    """Continue the run in ``out_dir`` from its checkpoint; returns the summary.
+
+    The CSVs are cut back to their length at the checkpoint and appended to,
+    so they end up as an uninterrupted run's (bit for bit on the same device).
+    ``device`` defaults to the checkpoint's; ``checkpoint_every`` to the
+    interval the run was started with.
+    """
+    out_dir = Path(out_dir)
+    summary_path = out_dir / "summary.json"
+    if summary_path.is_file():
         try:
-            from .report import write_report
-            summary.update(write_report(case, sim, history, out_dir / "report.png"))
-            (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-        except ImportError:
-            log.warning("matplotlib is not installed: no report.png (pip install warp-isph[report])")
-    return summary
-
-
-def _summary(sim: Simulation, status: str, reason, wall: float, frames: int) -> dict:
-    m = sim.model
-    st = sim.solver.stats()
-    return {
-        "status": status,
-        "reason": reason,
-        "case": sim.case.name,
-        "case_source": sim.case.source,
-        "dimension": m.dim,
-        "fluid_particles": m.n_fluid,
-        "wall_particles": m.n_wall,
-        "spacing_m": m.spacing,
-        "liquid_mass_kg": m.liquid_mass,
-        "liquid_mass_unit": "kg/m (per metre of out-of-plane width)" if m.dim == 2 else "kg",
-        "steps": sim.steps,
-        "frames": frames,
-        "simulated_time_s": sim.time,
-        "wall_time_s": wall,
-        "fluid_particle_steps_per_s": m.n_fluid * sim.steps / wall if wall > 0 else None,
-        "ppe_iterations_mean": st["iterations_mean"],
-        "ppe_iterations_max": st["iterations_max"],
-        "max_density_error": sim.max_density_error,
-        "max_volume_change": sim.max_volume_change,
-        "device": str(m.device),
-        "warp_version": wp.__version__,
-        "frame": "tank frame, right-handed, z up, origin at the centre of the tank floor",
-        "units": "SI",
-    }
+            prev = json.loads(summary_path.read_text())
+        except (OSError, ValueError):
+            prev = {}
+        if prev.get("status") == "completed":
+            raise CaseError(f"{out_dir}: the run already completed (summary.json); allowed: the output folder "
+                            "of an interrupted or failed run")
+    case, arrays, meta = load_checkpoint_case(out_dir)
+    every = _check_every(checkpoint_every) if checkpoint_every is not None else meta.get("checkpoint_every")
+    sim = Simulation(case, device if device is not None else meta.get("device"))
+    sim.restore(arrays, meta)
+    resume = {k: meta.get(k) for k in ("next_frame", "frames", "csv", "checkpoint_every", "next_checkpoint",
+                                       "wall_time_s")}
+    resume["restarts"] = int(meta.get("restarts", 0)) + 1
+    resume["last_checkpoint"] = meta["time"]
+    resume["history"] = arrays["history"]
+    cols = ["time", *sim.probes.names, "fx", "fy", "fz"]
+    if meta.get("history_columns") != cols:
+        raise CaseError(f"{out_dir / CHECKPOINT_NAME}: output columns {meta.get('history_columns')} do not match "
+                        f"the case's {cols}; allowed: a checkpoint of this case")
+    log.info("resuming %s at t = %.6g s (frame %d)", case.name, sim.time, resume["next_frame"])
+    return _Run(sim, out_dir, writers, progress, every, resume=resume).run()
