@@ -1,0 +1,1017 @@
+"""FMI co-simulation of a warp_isph tank: a Python co-simulation object and an FMI 2.0 FMU.
+
+Two layers, the second on the first:
+
+* :class:`TankCoSimulation` -- the FMI-style interface in plain Python (no FMU,
+  no pythonfmu): ``setup(start_time)``, ``set_inputs(mapping)``,
+  ``do_step(t, h)``, ``get_outputs()``, ``get_state()`` / ``set_state()`` and
+  ``serialize_state()`` / ``deserialize_state()`` on top of
+  :class:`warp_isph.runner.Simulation`, with the tank motion streamed in through
+  :class:`warp_isph.motion.StreamedMotion`.
+* :func:`build_fmu` -- an FMI 2.0 co-simulation FMU of a case, built with
+  pythonfmu (``warp-isph fmu CASE -o tank.fmu [--set key=value ...]``), plus
+  the OSP model description ``WarpIsphTank_OspModelDescription.xml`` beside it.
+
+Variables (names are the interface; SI units)
+---------------------------------------------
+===========================  ==========  ==========================================
+name                         causality   meaning
+===========================  ==========  ==========================================
+surge, sway, heave           input       translation of the tank frame [m]
+roll, pitch, yaw             input       z-y-x (yaw-pitch-roll) angles [rad]
+<dof>_vel                    input       their time derivatives [m/s, rad/s]
+<dof>_acc                    input       second derivatives [m/s^2, rad/s^2]
+fx, fy, fz                   output      force of the liquid on the tank [N]
+mx, my, mz                   output      its moment about the reference point [N m]
+cog_x, cog_y, cog_z          output      liquid centre of gravity, tank frame [m]
+eta_<probe>                  output      free-surface elevation at a wave probe [m]
+p_<probe>                    output      pressure at a pressure probe [Pa]
+case                         parameter   built-in case name or TOML path
+spacing                      parameter   particle spacing [m], 0 = the case's
+device                       parameter   Warp device ("cpu", "cuda:0", ...)
+axes                         parameter   "z-up" or "sname" (inputs and outputs)
+include_static               parameter   true: total loads; false: minus the loads
+                                         of the liquid at rest in the upright tank
+pivot_x, pivot_y, pivot_z    parameter   centre of rotation [m], tank frame z up like
+                                         the case file (start: the reference point)
+===========================  ==========  ==========================================
+
+2D cases: forces are per metre of out-of-plane width [N/m], moments [N m/m];
+the units in the model description say so. A 2D tank can only move in its
+plane (``plane = "yz"``: sway, heave, roll; ``"xz"``: surge, heave, pitch);
+the other inputs are ignored (a warning is logged once when one is non-zero).
+
+Frames and signs
+----------------
+The motion is that of the moving-tank issue (:mod:`warp_isph.motion`): the
+translations move the pivot along the earth (rest) axes, the angles rotate
+the tank about the pivot, R = Rz(yaw) Ry(pitch) Rx(roll). The inputs are
+that pose (Fossen's eta, earth-fixed) and its time derivatives -- not body
+velocities (Fossen's nu): a ship model in body axes sends
+eta_dot = J(eta) nu and its derivative. The loads are in
+tank (body) axes, about ``tank.reference_point`` of the case; the pivot
+defaults to that point, so a ship model that sends its motion about its own
+reference point and reads the moment back about the same point needs no
+transfer. ``axes = "z-up"``: the tank frame (z up; with x forward, y to port).
+``axes = "sname"``: SNAME / Fossen axes, x forward, y starboard, z down, for
+inputs and outputs alike -- translations, velocities, accelerations, forces,
+moments and centre of gravity read (x, -y, -z), angles
+(roll, -pitch, -yaw) (:func:`warp_isph.motion.pose_to_sname`).
+
+Inputs are held over a communication step (zero-order hold); the solver
+advances exactly to t + h in even sub-steps no longer than its stable time
+step. Outputs have no direct feed-through: they are those of the state at the
+end of the last step (at the start, before any step: the loads of the liquid
+at rest in the upright tank, the initial centre of gravity and probe values).
+
+Which Python runs the FMU, and how it finds warp_isph
+-----------------------------------------------------
+A pythonfmu FMU carries Python source, not a compiled model: its binary
+(``binaries/linux64/WarpIsphTank.so``) embeds the Python interpreter it finds
+in the host process and imports the slave script from ``resources/``. In a
+Python host (fmpy, libcosimpy) that is the host's own interpreter: the FMU
+imports ``warp_isph``, ``warp`` and ``numpy`` from the host's environment
+(``sys.path``), so install warp-isph there (``pip install warp-isph[fmi]``).
+A C/C++ host (cosim CLI, a ship simulator) must have ``libpython3.X.so`` of a
+Python with warp-isph installed loaded before the FMU, e.g.
+``LD_PRELOAD=$(python -c "import sysconfig,os;print(os.path.join(sysconfig.get_config_var('LIBDIR'),
+sysconfig.get_config_var('LDLIBRARY')))") cosim run ...``, and ``PYTHONPATH`` / ``PYTHONHOME`` pointing at
+that environment. The FMU carries the case itself (``resources/warp_isph_fmu.json``, with the
+``--set`` overrides applied), so it does not need the case file at run time.
+
+Errors
+------
+pythonfmu maps a Python exception to fmi2Fatal, so nothing here raises into
+the host: a bad parameter (unknown case, bad spacing or axes) is logged
+(fmi2Error category) when the FMU leaves initialization mode, and every
+``fmi2DoStep`` then returns fmi2Discard with the reason logged again; a
+non-finite input, a step size <= 0, a time that does not match the FMU's, or a
+step the solver cannot finish (blow-up, lost particles, pressure solve not
+converged) make that ``fmi2DoStep`` return fmi2Discard with the reason logged.
+After a failed step the FMU refuses further steps until a state is restored
+with ``fmi2SetFMUstate`` (or the instance is reset).
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import logging
+import math
+import shutil
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from warp_isph.errors import CaseError, SimulationError, WarpISPHError
+from warp_isph.motion import DOFS, pose_to_sname, to_sname
+
+log = logging.getLogger(__name__)
+
+INPUT_NAMES: tuple[str, ...] = DOFS + tuple(f"{d}_vel" for d in DOFS) + tuple(f"{d}_acc" for d in DOFS)
+LOAD_NAMES: tuple[str, ...] = ("fx", "fy", "fz", "mx", "my", "mz")
+COG_NAMES: tuple[str, ...] = ("cog_x", "cog_y", "cog_z")
+AXES: tuple[str, ...] = ("z-up", "sname")
+MODEL_NAME = "WarpIsphTank"
+SLAVE_MODULE = "warp_isph_tank_fmu"
+CONFIG_NAME = "warp_isph_fmu.json"
+STATE_FORMAT = "warp_isph.fmi.state/1"
+
+_IN_PLANE = {"xz": ("surge", "heave", "pitch"), "yz": ("sway", "heave", "roll")}
+
+# unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
+UNITS: dict[str, dict[str, int]] = {
+    "s": {"s": 1},
+    "m": {"m": 1},
+    "rad": {"rad": 1},
+    "m/s": {"m": 1, "s": -1},
+    "rad/s": {"rad": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad/s2": {"rad": 1, "s": -2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.m/m": {"kg": 1, "m": 1, "s": -2},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
+}
+
+
+def input_unit(name: str) -> str:
+    """Unit of an input variable (:data:`INPUT_NAMES`)."""
+    base = name.split("_")[0]
+    angular = base in ("roll", "pitch", "yaw")
+    suffix = {"vel": "/s", "acc": "/s2"}.get(name.split("_")[-1], "") if "_" in name else ""
+    return ("rad" if angular else "m") + suffix
+
+
+def _load_units(dim: int) -> tuple[str, str]:
+    return ("N", "N.m") if dim == 3 else ("N/m", "N.m/m")
+
+
+def output_names(wave_probes, pressure_probes) -> tuple[str, ...]:
+    """Output variable names for the given wave and pressure probe names."""
+    return (LOAD_NAMES + COG_NAMES + tuple(f"eta_{n}" for n in wave_probes)
+            + tuple(f"p_{n}" for n in pressure_probes))
+
+
+def prepare_case(case, overrides=(), spacing: float = 0.0):
+    """A :class:`warp_isph.case.Case` with the spacing override applied and the case's own
+    ``[motion]`` removed (the co-simulation streams the motion)."""
+    from warp_isph.case import Case
+
+    if isinstance(case, Case):
+        if overrides:
+            raise CaseError("overrides apply to a case name or file; pass them to Case.load instead")
+        base = case
+    else:
+        base = Case.load(case, list(overrides))
+    if not (isinstance(spacing, (int, float)) and not isinstance(spacing, bool) and math.isfinite(spacing)
+            and spacing >= 0.0):
+        raise CaseError(f"spacing = {spacing!r}: must be a number >= 0 m (0 = the case's spacing)")
+    if (base.data.get("motion") or {}).get("kind", "none") != "none":
+        log.info("%s: the case's [motion] is replaced by the co-simulation inputs", base.source)
+    data = _plain_case_data(base.data)
+    data["motion"] = {}
+    if spacing > 0.0:
+        data["numerics"]["spacing"] = float(spacing)
+    return Case.from_dict(data, base.source, base.base_dir)
+
+
+def _plain_case_data(data: dict) -> dict:
+    """A deep copy of validated case data without the None defaults (TOML has no null)."""
+    def strip(node):
+        if isinstance(node, dict):
+            return {k: strip(v) for k, v in node.items() if v is not None}
+        if isinstance(node, list):
+            return [strip(v) for v in node]
+        return node
+    return strip(copy.deepcopy(data))
+
+
+@dataclass(eq=False)
+class TankState:
+    """A full snapshot of a :class:`TankCoSimulation` (for rollback and serialization).
+
+    time: co-simulation time [s]; start_time: the time of ``setup``;
+    sim_time / steps: the solver's own clock and step count; particles:
+    ``State.to_numpy()`` (positions, velocities, density, pressure, float32);
+    inputs: the 18 held inputs in :data:`INPUT_NAMES` order (as set, in the
+    chosen axes); outputs: the outputs at ``time``; failed: the reason of a
+    failed step (None if none).
+    """
+
+    time: float
+    start_time: float
+    sim_time: float
+    steps: int
+    particles: dict[str, np.ndarray]
+    inputs: np.ndarray
+    outputs: dict[str, float]
+    n_particles: int
+    case_name: str
+    failed: str | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def pack_state(state: TankState | None, extra: dict | None = None) -> bytes:
+    """Bytes of a :class:`TankState` (and a JSON-able ``extra``): an ``.npz`` archive with a
+    JSON header, no pickles. ``state`` may be None (only ``extra`` is kept)."""
+    header = {"format": STATE_FORMAT, "extra": extra or {}, "state": None}
+    arrays: dict[str, np.ndarray] = {}
+    if state is not None:
+        header["state"] = {
+            "time": state.time, "start_time": state.start_time, "sim_time": state.sim_time,
+            "steps": state.steps, "outputs": state.outputs, "n_particles": state.n_particles,
+            "case_name": state.case_name, "failed": state.failed, "extra": state.extra,
+            "particles": sorted(state.particles),
+        }
+        arrays = {f"particles.{k}": v for k, v in state.particles.items()}
+        arrays["inputs"] = np.asarray(state.inputs, dtype=np.float64)
+    arrays["header"] = np.frombuffer(json.dumps(header, allow_nan=True).encode("utf-8"), dtype=np.uint8)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def unpack_state(data: bytes) -> tuple[TankState | None, dict]:
+    """Inverse of :func:`pack_state`: (state or None, extra). ValueError on foreign bytes."""
+    try:
+        with np.load(io.BytesIO(bytes(data)), allow_pickle=False) as npz:
+            header = json.loads(npz["header"].tobytes().decode("utf-8"))
+            if header.get("format") != STATE_FORMAT:
+                raise ValueError(f"not a warp_isph FMI state (format {header.get('format')!r})")
+            st = header["state"]
+            if st is None:
+                return None, header.get("extra", {})
+            particles = {k: npz[f"particles.{k}"].copy() for k in st["particles"]}
+            inputs = npz["inputs"].copy()
+    except (OSError, KeyError, zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read a warp_isph FMI state: {exc}") from None
+    state = TankState(time=st["time"], start_time=st["start_time"], sim_time=st["sim_time"], steps=st["steps"],
+                      particles=particles, inputs=inputs, outputs=st["outputs"], n_particles=st["n_particles"],
+                      case_name=st["case_name"], failed=st["failed"], extra=st.get("extra", {}))
+    return state, header.get("extra", {})
+
+
+class TankCoSimulation:
+    """An FMI-style co-simulation of a tank case, in Python.
+
+    case: a built-in case name, a TOML path or a :class:`warp_isph.case.Case`;
+    overrides: ``table.key=value`` strings (for a name or path);
+    spacing: particle spacing [m] (0 = the case's); device: Warp device
+    (None = Warp's default); axes: ``"z-up"`` (tank frame) or ``"sname"``
+    (x forward, y starboard, z down) for inputs and outputs; include_static:
+    True for total loads, False for loads minus those of the liquid at rest
+    in the upright tank; pivot: centre of rotation [m] in the tank frame, z up
+    like ``tank.reference_point`` of the case whatever ``axes`` (None = the
+    case's reference point).
+
+    Usage::
+
+        cs = TankCoSimulation("cosine-sloshing", axes="sname")
+        cs.setup(0.0)
+        t, h = 0.0, 0.01
+        for k in range(100):
+            cs.set_inputs({"surge": a, "surge_vel": v, "surge_acc": acc})
+            cs.do_step(t, h)               # advances exactly to t + h
+            t += h
+            out = cs.get_outputs()         # {"fx": ..., "eta_left": ..., ...}
+
+    Errors: :class:`~warp_isph.errors.CaseError` (a ValueError) for bad
+    parameters, ValueError for bad inputs or times, and
+    :class:`~warp_isph.errors.SimulationError` for a step the solver cannot
+    finish (after which ``do_step`` refuses until :meth:`set_state`).
+    """
+
+    def __init__(self, case, *, overrides=(), spacing: float = 0.0, device=None, axes: str = "z-up",
+                 include_static: bool = True, pivot=None):
+        import warp as wp
+
+        from warp_isph.motion import StreamedMotion
+        from warp_isph.runner import Simulation
+
+        if axes not in AXES:
+            raise CaseError(f"axes = {axes!r} is not known; allowed: {', '.join(AXES)}")
+        if not isinstance(include_static, (bool, np.bool_)):
+            raise CaseError(f"include_static must be true or false (got {include_static!r})")
+        self.case = prepare_case(case, overrides, spacing)
+        self.axes = axes
+        self.include_static = bool(include_static)
+        try:
+            dev = wp.get_device(device)
+        except (ValueError, RuntimeError) as exc:
+            raise CaseError(f"device = {device!r}: {exc}; available: "
+                            + ", ".join(str(d) for d in wp.get_devices())) from None
+        self.sim = Simulation(self.case, dev)
+        model = self.sim.model
+        self.model = model
+        ref = np.asarray(model.tank.reference_point, dtype=np.float64)
+        if pivot is None:
+            pivot_tank = ref.copy()
+        else:
+            p = np.asarray(pivot, dtype=np.float64).reshape(-1)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise CaseError(f"pivot must be [x, y, z] in metres (got {pivot!r})")
+            pivot_tank = p
+        self.pivot = pivot_tank
+        self.motion = StreamedMotion(pivot=pivot_tank)
+        self.sim.motion = self.motion
+        self.motion.apply(self.sim.control, 0.0)
+        probes = self.sim.probes
+        self.wave_probes = tuple(p.name for p in probes.waves)
+        self.pressure_probes = tuple(p.name for p in probes.pressures)
+        self.output_names = output_names(self.wave_probes, self.pressure_probes)
+        self.input_names = INPUT_NAMES
+        self.dim = model.dim
+        self.plane = model.tank.plane if model.dim == 2 else "xyz"
+        self.liquid_mass = model.liquid_mass
+        cog0 = model.initial_x[: model.n_fluid].mean(axis=0)
+        self.cog0 = cog0
+        weight = np.array([0.0, 0.0, -model.liquid_mass * model.gravity])
+        self.static_force = weight
+        self.static_moment = np.cross(cog0 - ref, weight)
+        self._inputs = np.zeros(len(INPUT_NAMES))
+        self._ignored_warned: set[str] = set()
+        self.start_time: float | None = None
+        self.time: float | None = None
+        self.failed: str | None = None
+        self._outputs: dict[str, float] = {}
+
+    # -- FMI-style calls ------------------------------------------------------
+    def setup(self, start_time: float = 0.0) -> None:
+        """Start at ``start_time`` [s] from the case's initial state; computes the initial outputs."""
+        t0 = float(start_time)
+        if not math.isfinite(t0):
+            raise ValueError(f"start_time must be finite (got {start_time!r})")
+        if self.sim.steps:
+            raise RuntimeError("setup() must come before the first step (build a new object to restart)")
+        self.start_time = t0
+        self.time = t0
+        self._outputs = self._initial_outputs()
+
+    def set_inputs(self, values: Mapping[str, float]) -> None:
+        """Set inputs by name (:data:`INPUT_NAMES`; in the chosen axes, SI). Inputs not named keep
+        their values; all are held over the following steps. ValueError for an unknown name or a
+        non-finite value (nothing is changed then)."""
+        new = self._inputs.copy()
+        for name, value in values.items():
+            try:
+                k = INPUT_NAMES.index(name)
+            except ValueError:
+                raise ValueError(f"{name!r} is not an input; inputs: {', '.join(INPUT_NAMES)}") from None
+            v = float(value)
+            if not math.isfinite(v):
+                raise ValueError(f"input {name} = {v} is not finite")
+            new[k] = v
+        self._inputs = new
+
+    def get_inputs(self) -> dict[str, float]:
+        return {n: float(v) for n, v in zip(INPUT_NAMES, self._inputs)}
+
+    def do_step(self, current_time: float, step_size: float) -> None:
+        """Advance from ``current_time`` (must be this object's time) to ``current_time + step_size``
+        [s], inputs held; outputs are then those at the end of the step."""
+        if self.time is None:
+            raise RuntimeError("call setup(start_time) before do_step()")
+        if self.failed is not None:
+            raise SimulationError(f"a previous step failed ({self.failed}); restore a state with set_state()")
+        t, h = float(current_time), float(step_size)
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"step size must be > 0 s (got {step_size!r})")
+        if not math.isfinite(t) or abs(t - self.time) > 1e-9 * max(1.0, abs(t)):
+            raise ValueError(f"do_step at t = {t!r} s, but the tank is at t = {self.time!r} s "
+                             "(restore a state to go back)")
+        pose, vel, acc = self._tank_motion()
+        self.motion.set(pose, vel, acc)
+        sim = self.sim
+        self.motion.apply(sim.control, sim.time)   # dt of the first sub-step sees this step's motion
+        target = (t + h) - self.start_time
+        try:
+            sim.advance(target)
+            sim.check()
+        except SimulationError as exc:
+            self.failed = str(exc)
+            raise
+        self.time = t + h
+        self._outputs = self._read_outputs()
+
+    def get_outputs(self) -> dict[str, float]:
+        """Outputs by name (:attr:`output_names`), at the current time."""
+        if self.time is None:
+            raise RuntimeError("call setup(start_time) first")
+        return dict(self._outputs)
+
+    # -- state ----------------------------------------------------------------
+    def get_state(self) -> TankState:
+        """A copy of everything the next steps depend on (particles, clocks, held inputs, outputs)."""
+        if self.time is None:
+            raise RuntimeError("call setup(start_time) first")
+        return TankState(time=self.time, start_time=self.start_time, sim_time=self.sim.time,
+                         steps=self.sim.steps, particles=self.sim.state.to_numpy(), inputs=self._inputs.copy(),
+                         outputs=dict(self._outputs), n_particles=self.model.n, case_name=self.case.name,
+                         failed=self.failed)
+
+    def set_state(self, state: TankState) -> None:
+        """Go back (or forward) to a state from :meth:`get_state` of an object of the same case."""
+        if state.n_particles != self.model.n or state.case_name != self.case.name:
+            raise ValueError(f"state of case {state.case_name!r} with {state.n_particles} particles does not fit "
+                             f"this tank ({self.case.name!r}, {self.model.n} particles)")
+        self.sim.state.from_numpy({k: np.asarray(v) for k, v in state.particles.items()})
+        self.sim.time = state.sim_time
+        self.sim.steps = state.steps
+        self.time = state.time
+        self.start_time = state.start_time
+        self._inputs = np.asarray(state.inputs, dtype=np.float64).copy()
+        self._outputs = dict(state.outputs)
+        self.failed = state.failed
+        pose, vel, acc = self._tank_motion(warn=False)
+        self.motion.set(pose, vel, acc)
+        self.motion.apply(self.sim.control, self.sim.time)
+
+    def serialize_state(self) -> bytes:
+        """:meth:`get_state` as bytes (:func:`pack_state`)."""
+        return pack_state(self.get_state())
+
+    def deserialize_state(self, data: bytes) -> None:
+        """:meth:`set_state` from the bytes of :meth:`serialize_state`."""
+        state, _ = unpack_state(data)
+        if state is None:
+            raise ValueError("the bytes hold no tank state")
+        self.set_state(state)
+
+    # -- helpers --------------------------------------------------------------
+    def _tank_motion(self, warn: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Held inputs as (pose, vel, acc) in the tank's z-up convention, out-of-plane dof zeroed."""
+        u = self._inputs.reshape(3, 6).copy()
+        if self.axes == "sname":
+            u = np.stack([pose_to_sname(row) for row in u])     # its own inverse
+        if self.dim == 2:
+            allowed = _IN_PLANE[self.plane]
+            for k, d in enumerate(DOFS):
+                if d in allowed:
+                    continue
+                if warn and np.any(u[:, k] != 0.0) and d not in self._ignored_warned:
+                    self._ignored_warned.add(d)
+                    log.warning("a 2D %s tank cannot move in %s: that input is ignored (in-plane dof: %s)",
+                                self.plane, d, ", ".join(allowed))
+                u[:, k] = 0.0
+        return u[0], u[1], u[2]
+
+    def _vec_out(self, v) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64)
+        return to_sname(v) if self.axes == "sname" else v
+
+    def _pack_outputs(self, force, moment, cog, probes: Mapping[str, float]) -> dict[str, float]:
+        f, m, c = self._vec_out(force), self._vec_out(moment), self._vec_out(cog)
+        out = {n: float(v) for n, v in zip(LOAD_NAMES, [*f, *m])}
+        out.update({n: float(v) for n, v in zip(COG_NAMES, c)})
+        out.update({f"eta_{n}": float(probes[n]) for n in self.wave_probes})
+        out.update({f"p_{n}": float(probes[n]) for n in self.pressure_probes})
+        return out
+
+    def _initial_outputs(self) -> dict[str, float]:
+        if self.include_static:
+            force, moment = self.static_force, self.static_moment
+        else:
+            force, moment = np.zeros(3), np.zeros(3)
+        return self._pack_outputs(force, moment, self.cog0, self.sim.probes.evaluate(self.sim.state))
+
+    def _read_outputs(self) -> dict[str, float]:
+        loads = self.sim.solver.loads()
+        force, moment = loads.force, loads.moment
+        if not self.include_static:
+            force, moment = force - self.static_force, moment - self.static_moment
+        return self._pack_outputs(force, moment, loads.cog, self.sim.probes.evaluate(self.sim.state))
+
+
+# =============================================================================
+# the FMU
+# =============================================================================
+_SLAVE_BASE = None
+
+_SLAVE_SCRIPT = '''"""FMU entry point of a warp_isph tank (written by warp_isph.adapters.fmi.build_fmu).
+
+The FMU runs in the Python interpreter of its host and imports warp_isph from
+that interpreter's environment: install it there (pip install warp-isph[fmi]).
+"""
+try:
+    from warp_isph.adapters.fmi import pin_globals, slave_base
+except ImportError as exc:  # pragma: no cover - seen by hosts without warp_isph
+    raise ImportError(
+        "this FMU needs the Python package warp-isph in the Python that runs the host "
+        "(pip install warp-isph[fmi]); " + str(exc)) from exc
+
+pin_globals(globals())   # pythonfmu 0.7.0 loader workaround, see warp_isph.adapters.fmi.pin_globals
+Fmi2Slave = slave_base()
+
+
+class {model_name}(Fmi2Slave):
+    """Incompressible SPH sloshing tank (warp_isph), FMI 2.0 co-simulation slave."""
+'''
+
+
+_PINNED_GLOBALS: list[dict] = []
+
+
+def pin_globals(namespace: dict) -> None:
+    """Keep a pythonfmu slave script's module globals alive (call it at the script's top level).
+
+    pythonfmu 0.7.0's loader (``findClass`` in its binary) takes the slave
+    module's ``__dict__`` with ``PyModule_GetDict`` -- a borrowed reference --
+    and decrefs it after re-running the script in it, once per
+    ``fmi2Instantiate``. Unchecked, the module's dict is freed after the first
+    instance, and the next instantiation in the same process reads freed memory
+    (seen as "module 'warp_isph.case' has no attribute 'WarpIsphTank'", or a
+    crash). The loader runs the script's top level once per instantiation, so
+    a script that calls this at its top level adds back the reference the
+    loader drops.
+    """
+    _PINNED_GLOBALS.append(namespace)
+
+
+def slave_base():
+    """The pythonfmu slave class of the tank FMU (made on first call; needs pythonfmu).
+
+    The FMU's script defines ``class WarpIsphTank(Fmi2Slave)`` with this class
+    bound to the name ``Fmi2Slave``: pythonfmu's loader looks for a class
+    written exactly that way, and all the code stays in this module.
+    """
+    global _SLAVE_BASE
+    if _SLAVE_BASE is not None:
+        return _SLAVE_BASE
+    try:
+        from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+        from pythonfmu.enums import Fmi2Status
+    except ImportError as exc:
+        raise ImportError(f"the FMI adapter needs pythonfmu (pip install warp-isph[fmi]): {exc}") from None
+
+    class TankSlave(Fmi2Slave):
+        """FMI 2.0 co-simulation slave over :class:`TankCoSimulation` (see the module docs)."""
+
+        description = "Incompressible SPH sloshing tank: liquid loads for motion inputs (warp_isph)"
+        author = "warp_isph"
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            res = Path(self.resources or ".")
+            self._config = json.loads((res / CONFIG_NAME).read_text())
+            cfg = self._config
+            from warp_isph import __version__
+            self.version = __version__
+            self.case = cfg["case_parameter"]
+            self.spacing = 0.0
+            self.device = cfg.get("device", "cpu")
+            self.axes = "z-up"
+            self.include_static = True
+            ref = cfg["reference_point"]
+            self.pivot_x, self.pivot_y, self.pivot_z = (float(v) for v in ref)
+            self._in = {n: 0.0 for n in INPUT_NAMES}
+            self._out_names = output_names(cfg["wave_probes"], cfg["pressure_probes"])
+            self._out = {n: 0.0 for n in self._out_names}
+            self._cosim: TankCoSimulation | None = None
+            self._error: str | None = None
+            self._start_time = 0.0
+            par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
+            self.register_variable(String("case", causality=par, variability=fixed,
+                                          description="built-in case name or TOML path (default: the case "
+                                                      "embedded at build time)"))
+            self.register_variable(Real("spacing", causality=par, variability=fixed,
+                                        description="particle spacing [m]; 0 = the case's"))
+            self.register_variable(String("device", causality=par, variability=fixed,
+                                          description="Warp device: cpu, cuda:0, ..."))
+            self.register_variable(String("axes", causality=par, variability=fixed,
+                                          description="z-up (tank frame) or sname (x fwd, y stbd, z down)"))
+            self.register_variable(Boolean("include_static", causality=par, variability=fixed,
+                                           description="true: total loads; false: minus the loads of the "
+                                                       "liquid at rest in the upright tank"))
+            for c in "xyz":
+                self.register_variable(Real(f"pivot_{c}", causality=par, variability=fixed,
+                                            description=f"centre of rotation, {c} [m], tank frame "
+                                                        "(z up, like the case file)"))
+            for name in INPUT_NAMES:
+                self.register_variable(Real(name, causality=Fmi2Causality.input,
+                                            variability=Fmi2Variability.continuous, start=0.0,
+                                            description=_INPUT_DOC[name],
+                                            getter=lambda n=name: self._in[n],
+                                            setter=lambda v, n=name: self._in.__setitem__(n, float(v))))
+            for name in self._out_names:
+                self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                            variability=Fmi2Variability.continuous,
+                                            description=_output_doc(name),
+                                            getter=lambda n=name: self._out[n]))
+
+        # -- logging ----------------------------------------------------------
+        def _fail(self, msg: str, status=Fmi2Status.error) -> None:
+            log.info("%s: %s", self.instance_name, msg)
+            self.log(msg, status)
+
+        def _forwarding(self):
+            """Forward warnings of the warp_isph loggers during an FMI call to the host's FMI logger."""
+            return _ForwardLogs(lambda msg: self.log(msg, Fmi2Status.warning))
+
+        # -- FMI calls ----------------------------------------------------------
+        def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+            self._start_time = float(start_time)
+
+        def terminate(self):
+            self._cosim = None          # free the particles (and device memory) now
+
+        def exit_initialization_mode(self):
+            with self._forwarding():
+                self._exit_initialization_mode()
+
+        def _exit_initialization_mode(self):
+            self._cosim, self._error = None, None
+            try:
+                _quiet_warp()
+                self._cosim = TankCoSimulation(
+                    self._case_object(), spacing=float(self.spacing), device=self.device or None,
+                    axes=self.axes, include_static=bool(self.include_static),
+                    pivot=(self.pivot_x, self.pivot_y, self.pivot_z))
+                self._check_outputs()
+                self._cosim.setup(self._start_time)
+                self._copy_outputs()
+            except Exception as exc:  # noqa: BLE001 - an exception here would be fmi2Fatal for the host
+                self._cosim = None
+                self._error = f"bad parameters: {exc}"
+                self._out = {n: math.nan for n in self._out_names}
+                self._fail(self._error)
+
+        def do_step(self, current_time, step_size):
+            with self._forwarding():
+                return self._do_step(current_time, step_size)
+
+        def _do_step(self, current_time, step_size):
+            if self._error is not None:
+                self._fail(f"cannot step: {self._error}")
+                return False
+            if self._cosim is None:
+                self._fail("cannot step: the FMU was not initialized (fmi2ExitInitializationMode)")
+                return False
+            try:
+                self._cosim.set_inputs(self._in)
+                self._cosim.do_step(current_time, step_size)
+            except (ValueError, RuntimeError, WarpISPHError) as exc:
+                self._fail(f"step t = {current_time:.9g} s, h = {step_size:.9g} s refused: {exc}", Fmi2Status.discard)
+                return False
+            except Exception as exc:  # noqa: BLE001 - never a Python exception into the host
+                log.exception("step failed")
+                self._fail(f"step t = {current_time:.9g} s failed: {type(exc).__name__}: {exc}")
+                return False
+            self._copy_outputs()
+            return True
+
+        # -- FMU state (fmi2GetFMUstate / SetFMUstate / (De)SerializeFMUstate) --
+        def _get_fmu_state(self):
+            return {"cosim": self._cosim.get_state() if self._cosim is not None else None,
+                    "fmu": {"inputs": dict(self._in), "outputs": dict(self._out), "error": self._error,
+                            "parameters": self._parameters()}}
+
+        def _set_fmu_state(self, state):
+            if self._parameters() != state["fmu"]["parameters"] and state["cosim"] is not None:
+                self._fail("fmi2SetFMUstate: the state was taken with other parameters "
+                           f"({state['fmu']['parameters']}); not restored")
+                return
+            self._in = dict(state["fmu"]["inputs"])
+            self._out = dict(state["fmu"]["outputs"])
+            self._error = state["fmu"]["error"]
+            if state["cosim"] is not None and self._cosim is not None:
+                try:
+                    self._cosim.set_state(state["cosim"])
+                except ValueError as exc:
+                    self._fail(f"fmi2SetFMUstate: {exc}")
+
+        @staticmethod
+        def _fmu_state_to_bytes(state) -> bytes:
+            return pack_state(state["cosim"], extra=state["fmu"])
+
+        @staticmethod
+        def _fmu_state_from_bytes(data: bytes):
+            cosim, fmu = unpack_state(data)
+            return {"cosim": cosim, "fmu": fmu}
+
+        # -- helpers -----------------------------------------------------------
+        def _parameters(self) -> dict:
+            return {"case": self.case, "spacing": float(self.spacing), "device": self.device, "axes": self.axes,
+                    "include_static": bool(self.include_static),
+                    "pivot": [float(self.pivot_x), float(self.pivot_y), float(self.pivot_z)]}
+
+        def _case_object(self):
+            from warp_isph.case import Case
+
+            cfg = self._config
+            if self.case == cfg["case_parameter"]:
+                return Case.from_dict(copy.deepcopy(cfg["case_data"]), f"{self.case} (embedded in the FMU)",
+                                      Path(self.resources or "."))
+            return Case.load(self.case)
+
+        def _check_outputs(self) -> None:
+            names = set(self._cosim.output_names)
+            missing = [n for n in self._out_names if n not in names]
+            extra = [n for n in self._cosim.output_names if n not in self._out]
+            if missing or extra:
+                self.log(f"case {self.case!r} has other probes than the FMU was built for: outputs "
+                         f"{', '.join(missing) or '-'} stay NaN, probes {', '.join(extra) or '-'} are not "
+                         "output (rebuild the FMU for this case)", Fmi2Status.warning)
+
+        def _copy_outputs(self) -> None:
+            out = self._cosim.get_outputs()
+            self._out = {n: out.get(n, math.nan) for n in self._out_names}
+
+    _SLAVE_BASE = TankSlave
+    return TankSlave
+
+
+_INPUT_DOC = {}
+for _d in DOFS:
+    _what = "angle" if _d in ("roll", "pitch", "yaw") else "translation"
+    _INPUT_DOC[_d] = f"{_d} {_what} of the tank frame"
+    _INPUT_DOC[f"{_d}_vel"] = f"time derivative of {_d}"
+    _INPUT_DOC[f"{_d}_acc"] = f"second time derivative of {_d}"
+
+
+def _output_doc(name: str) -> str:
+    docs = {"fx": "force of the liquid on the tank, x", "fy": "force of the liquid on the tank, y",
+            "fz": "force of the liquid on the tank, z", "mx": "moment of the liquid on the tank about the "
+            "reference point, x", "my": "moment about the reference point, y", "mz": "moment about the "
+            "reference point, z", "cog_x": "liquid centre of gravity, x (tank frame)",
+            "cog_y": "liquid centre of gravity, y (tank frame)", "cog_z": "liquid centre of gravity, z (tank frame)"}
+    if name in docs:
+        return docs[name]
+    if name.startswith("eta_"):
+        return f"free-surface elevation above the still level at probe {name[4:]}"
+    return f"pressure at probe {name[2:]}"
+
+
+class _ForwardLogs(logging.Handler):
+    """While active (a context manager), hands WARNING and worse records of the ``warp_isph``
+    loggers to ``emit_message`` (the FMU's FMI logger)."""
+
+    def __init__(self, emit_message):
+        super().__init__(level=logging.WARNING)
+        self._emit_message = emit_message
+        self._logger = logging.getLogger("warp_isph")
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            self._emit_message(f"{record.name}: {record.getMessage()}")
+        except Exception:  # noqa: BLE001 - logging must never break a step
+            pass
+
+    def __enter__(self):
+        self._logger.addHandler(self)
+        return self
+
+    def __exit__(self, *exc):
+        self._logger.removeHandler(self)
+        return False
+
+
+def _quiet_warp() -> None:
+    """Warp's own messages (module loads, kernel cache) to warnings only: an FMU shares the host's
+    stdout, and chatter there confuses hosts that parse it."""
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+
+
+# -----------------------------------------------------------------------------
+# building
+# -----------------------------------------------------------------------------
+def build_fmu(case, output="tank.fmu", overrides=()) -> Path:
+    """Build the FMI 2.0 co-simulation FMU of ``case`` (a built-in name or a TOML path) with the
+    ``table.key=value`` ``overrides`` applied; returns the FMU's path.
+
+    Also writes ``WarpIsphTank_OspModelDescription.xml`` (the OSP variable
+    groups, :func:`osp_groups`) beside the FMU. The case (with the overrides)
+    travels inside the FMU; its ``case`` parameter starts as the name or path
+    given here. CaseError for a bad case, override or file name, ImportError
+    without pythonfmu.
+    """
+    from warp_isph.case import Case
+
+    output = Path(output)
+    if output.suffix != ".fmu":
+        raise CaseError(f"-o {output}: the FMU's file name must end in .fmu")
+    base = Case.load(case, list(overrides))
+    data = _plain_case_data(prepare_case(base).data)
+    waves = [p["name"] for p in data["output"]["probes"]]
+    pressures = [p["name"] for p in data["output"]["pressure_probes"]]
+    dim = len(data["tank"]["size"])
+    plane = data["tank"]["plane"] if dim == 2 else "xyz"
+    config = {
+        "format": 1,
+        "case_parameter": str(case),
+        "case_source": base.source,
+        "case_data": data,
+        "overrides": list(overrides),
+        "wave_probes": waves,
+        "pressure_probes": pressures,
+        "reference_point": list(data["tank"]["reference_point"]),
+        "dim": dim,
+        "plane": plane,
+        "device": "cpu",
+    }
+    force_unit, moment_unit = _load_units(dim)
+    units = {n: variable_unit(n, force_unit, moment_unit) for n in
+             ("spacing", "pivot_x", "pivot_y", "pivot_z", *INPUT_NAMES, *output_names(waves, pressures))}
+    with tempfile.TemporaryDirectory(prefix="warp_isph_fmu_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / f"{SLAVE_MODULE}.py"
+        script.write_text(_SLAVE_SCRIPT.format(model_name=MODEL_NAME))
+        cfg_path = tmp / CONFIG_NAME
+        cfg_path.write_text(json.dumps(config, indent=1))
+        built = build_script_fmu(
+            script, output, units, project_files=[cfg_path], osp=osp_groups(dim), state=True,
+            description=f"warp_isph tank: {base.name} ({'2D ' + plane if dim == 2 else '3D'}); "
+                        f"{base.data['description']}",
+            default_experiment={"startTime": 0.0, "stopTime": data["numerics"]["end_time"],
+                                "stepSize": data["output"]["interval"]})
+    log.info("wrote %s (%s, %d outputs)", built, base.name, len(output_names(waves, pressures)))
+    return built
+
+
+def build_script_fmu(script, output, units: Mapping[str, str], *, project_files=(), osp=None,
+                     state: bool = False, description: str | None = None,
+                     default_experiment: dict | None = None,
+                     unit_definitions: Mapping[str, Mapping[str, int]] | None = None) -> Path:
+    """Build an FMI 2.0 co-simulation FMU from a pythonfmu slave script and complete it.
+
+    Runs ``pythonfmu.FmuBuilder.build_FMU`` (``state``: declare
+    ``canGetAndSetFMUstate`` and ``canSerializeFMUstate``), then
+    :func:`fix_model_description` with ``units`` (variable name -> unit of
+    :data:`UNITS` or ``unit_definitions``), and with ``osp`` (groups as for
+    :func:`write_osp_model_description`) writes
+    ``<modelName>_OspModelDescription.xml`` beside the FMU. Leaves ``sys.path``
+    and ``sys.modules`` as they were (pythonfmu adds the script's folder and
+    module). Returns the FMU's path.
+    """
+    try:
+        from pythonfmu import FmuBuilder
+    except ImportError as exc:
+        raise ImportError(f"building an FMU needs pythonfmu (pip install warp-isph[fmi]): {exc}") from None
+    script, output = Path(script), Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True} if state else {}
+    path_before = list(sys.path)
+    try:
+        built = Path(FmuBuilder.build_FMU(script, dest=output, project_files=list(project_files), **options))
+    finally:
+        sys.path[:] = path_before
+        sys.modules.pop(script.stem, None)
+    md = _read_zip_member(built, "modelDescription.xml")
+    fixed = fix_model_description(md, units, description=description, default_experiment=default_experiment,
+                                  unit_definitions=unit_definitions)
+    _replace_zip_member(built, "modelDescription.xml", fixed)
+    if osp:
+        name = ET.fromstring(fixed).get("modelName")
+        write_osp_model_description(built.parent / f"{name}_OspModelDescription.xml", osp)
+    return built
+
+
+def _read_zip_member(path: Path, name: str) -> bytes:
+    with zipfile.ZipFile(path) as zf:
+        return zf.read(name)
+
+
+def _replace_zip_member(path: Path, name: str, data: bytes) -> None:
+    tmp = path.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            dst.writestr(item, data if item.filename == name else src.read(item.filename))
+    shutil.move(tmp, path)
+
+
+def fix_model_description(xml: bytes, units: Mapping[str, str], *, description: str | None = None,
+                          default_experiment: dict | None = None,
+                          unit_definitions: Mapping[str, Mapping[str, int]] | None = None) -> bytes:
+    """Complete a pythonfmu 0.7 modelDescription.xml.
+
+    Adds the ``unit`` of each Real variable named in ``units`` (unit names of
+    :data:`UNITS` or of ``unit_definitions``: name -> SI base-unit exponents)
+    and their ``UnitDefinitions``; writes
+    ``ModelStructure/Outputs`` with ``dependencies=""`` (no direct
+    feed-through) and the ``ModelStructure/InitialUnknowns`` pythonfmu omits
+    (one per output); sets the model's ``description`` and a
+    ``DefaultExperiment`` (startTime, stopTime, stepSize) when given. The result
+    passes ``fmpy.validation.validate_fmu`` with no messages.
+    """
+    root = ET.fromstring(xml)
+    if description:
+        root.set("description", description)
+    used: list[str] = []
+    variables = root.find("ModelVariables")
+    outputs: list[int] = []
+    for index, sv in enumerate(variables.findall("ScalarVariable"), start=1):
+        name = sv.get("name")
+        unit = units.get(name)
+        real = sv.find("Real")
+        if real is not None and unit is not None:
+            real.set("unit", unit)
+            if unit not in used:
+                used.append(unit)
+        if sv.get("causality") == "output":
+            outputs.append(index)
+    # UnitDefinitions (after LogCategories, before DefaultExperiment / ModelVariables)
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    known = {**UNITS, **(unit_definitions or {})}
+    unit_defs = ET.Element("UnitDefinitions")
+    for u in used:
+        if u not in known:
+            raise ValueError(f"unit {u!r} has no definition; known: {', '.join(known)}")
+        ue = ET.SubElement(unit_defs, "Unit", name=u)
+        ET.SubElement(ue, "BaseUnit", {k: str(v) for k, v in known[u].items()})
+    children = list(root)
+    pos = next((i for i, c in enumerate(children) if c.tag in ("TypeDefinitions", "LogCategories",
+                                                               "DefaultExperiment", "ModelVariables")), len(children))
+    if used:
+        root.insert(pos, unit_defs)
+    if default_experiment:
+        for old in root.findall("DefaultExperiment"):
+            root.remove(old)
+        de = ET.Element("DefaultExperiment", {k: f"{v:.16g}" for k, v in default_experiment.items()})
+        root.insert(list(root).index(root.find("ModelVariables")), de)
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    if outputs:
+        out_el = ET.SubElement(structure, "Outputs")
+        for i in outputs:
+            ET.SubElement(out_el, "Unknown", index=str(i), dependencies="")
+        init_el = ET.SubElement(structure, "InitialUnknowns")
+        for i in outputs:
+            ET.SubElement(init_el, "Unknown", index=str(i))
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def variable_unit(name: str, force_unit: str = "N", moment_unit: str = "N.m") -> str | None:
+    """Unit of a tank FMU variable (None for strings and booleans)."""
+    if name in INPUT_NAMES:
+        return input_unit(name)
+    if name in ("fx", "fy", "fz"):
+        return force_unit
+    if name in ("mx", "my", "mz"):
+        return moment_unit
+    if name in COG_NAMES or name.startswith("eta_") or name in ("spacing", "pivot_x", "pivot_y", "pivot_z"):
+        return "m"
+    if name.startswith("p_"):
+        return "Pa"
+    return None
+
+
+def osp_groups(dim: int = 3) -> list[tuple[str, str, tuple[str, ...], str]]:
+    """The OSP variable groups of the tank FMU: (element, name, variables, unit)."""
+    force_unit, moment_unit = _load_units(dim)
+    return [
+        ("Force", "liquid_force", ("fx", "fy", "fz"), force_unit),
+        ("Torque", "liquid_moment", ("mx", "my", "mz"), moment_unit),
+        ("LinearDisplacement", "tank_linear_displacement", ("surge", "sway", "heave"), "m"),
+        ("AngularDisplacement", "tank_angular_displacement", ("roll", "pitch", "yaw"), "rad"),
+        ("LinearVelocity", "tank_linear_velocity", ("surge_vel", "sway_vel", "heave_vel"), "m/s"),
+        ("AngularVelocity", "tank_angular_velocity", ("roll_vel", "pitch_vel", "yaw_vel"), "rad/s"),
+        ("Generic", "tank_linear_acceleration", ("surge_acc", "sway_acc", "heave_acc"), "m/s2"),
+        ("Generic", "tank_angular_acceleration", ("roll_acc", "pitch_acc", "yaw_acc"), "rad/s2"),
+        ("Generic", "liquid_cog", COG_NAMES, "m"),
+    ]
+
+
+def write_osp_model_description(path, groups) -> Path:
+    """Write an OSP model description (``<ModelName>_OspModelDescription.xml``, OSP-IS format):
+    ``UnitDefinitions`` and one ``VariableGroups`` element per group.
+
+    groups: (element, name, variables, unit) tuples, e.g. :func:`osp_groups`
+    for the tank FMU: Force / Torque (outputs, the liquid on the tank),
+    LinearDisplacement / AngularDisplacement and LinearVelocity /
+    AngularVelocity (inputs, the tank motion), Generic groups for the
+    accelerations and the liquid centre of gravity. libcosim looks for the
+    file beside the FMU, named after the FMU's modelName.
+    """
+    ns = "http://opensimulationplatform.com/MSMI/OSPModelDescription"
+    root = ET.Element("OspModelDescription", {"xmlns": ns, "version": "0.1"})
+    units = ET.SubElement(root, "UnitDefinitions")
+    for u in dict.fromkeys(g[3] for g in groups):
+        ue = ET.SubElement(units, "Unit", name=u)
+        ET.SubElement(ue, "BaseUnit", {k: str(v) for k, v in UNITS[u].items()})
+    vg = ET.SubElement(root, "VariableGroups")
+
+    def group(parent, tag, name, variables, unit):
+        el = ET.SubElement(parent, tag, name=name)
+        for v in variables:
+            ET.SubElement(el, "Variable", ref=v, unit=unit)
+        return el
+
+    for tag, name, variables, unit in groups:
+        group(vg, tag, name, variables, unit)
+    ET.indent(root)
+    path = Path(path)
+    path.write_bytes(b'<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="utf-8"))
+    return path
