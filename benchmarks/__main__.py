@@ -307,8 +307,8 @@ def solver_digest() -> str:
     import hashlib
 
     h = hashlib.sha1()
-    for rel in ("solver_isph.py", "linalg.py", "kernels/step.py", "kernels/cg.py", "kernels/neighbours.py",
-                "kernels/loads.py", "kernels/sph.py", "kernels/reduce.py"):
+    for rel in ("solver_isph.py", "linalg.py", "builder.py", "config.py", "kernels/step.py", "kernels/cg.py",
+                "kernels/neighbours.py", "kernels/loads.py", "kernels/sph.py", "kernels/reduce.py"):
         f = ROOT / "warp_isph" / rel
         if f.exists():
             h.update(f.read_bytes())
@@ -565,6 +565,9 @@ def print_tables(report: dict, file=sys.stdout) -> None:
     p(f"machine: {m.get('cpu_model')} | {m.get('cpus_available_to_process', m.get('logical_cpus'))} CPUs | "
       f"{m.get('gpu', '')} | warp {m.get('warp')} numpy {m.get('numpy')} scipy {m.get('scipy')} | "
       f"python {m.get('python')}")
+    digests = sorted({r.get("solver_digest") for r in report["results"] if r.get("solver_digest")})
+    p(f"git {str(m.get('git_commit'))[:10]}{' + local changes to warp_isph/' if m.get('warp_isph_modified') else ''}"
+      f"; solver sources digest {', '.join(digests) or '-'}; load average at start {m.get('loadavg')}")
     a = report["args"]
     p(f"device {a['device']}, ppe_tolerance {a['tol']:g}, {a['warmup']} warm-up + {a['steps']} timed steps; "
       "ms per step (mean), dt = adaptive time step (host sync)")
@@ -620,7 +623,7 @@ def print_tables(report: dict, file=sys.stdout) -> None:
         for r in colds:
             c = r["cold"]
             cs = c["cold_same_residual"]
-            tg = " ".join(f"{t['warm']['iterations']:>5d}/{t['cold']['iterations']:<5d}" for t in c["density_targets"])
+            tg = " ".join(f"{t['warm']['iterations']:>5d}/{t['cold']['iterations']:<5d}" for t in c.get("density_targets", []))
             p(f"{r['dim']:>3d} {r['case']:11s} {r['n_fluid']:>8d} {c['warm_initial']['relative_residual']:>8.1e}"
               f" {c['warm_iterations']:>5d} {cs['iterations']:>5d} {_f(c['cold_over_warm'], '{:.2f}'):>5s}"
               f" {c['warm_density_error_max']:>9.1e} {tg}")
@@ -638,8 +641,15 @@ def print_tables(report: dict, file=sys.stdout) -> None:
 
 # -- seed CPU/CUDA comparison ----------------------------------------------------
 def _read_csv(path: Path) -> dict:
-    data = np.genfromtxt(path, delimiter=",", names=True, comments="#")
-    return {n: np.atleast_1d(data[n]).astype(float) for n in data.dtype.names}
+    """Columns of a warp-isph CSV (``#`` header lines, then a row of names, then numbers)."""
+    import csv
+
+    with open(path, newline="") as fh:
+        rows = [r for r in csv.reader(ln for ln in fh if not ln.startswith("#")) if r]
+    names = [n.strip() for n in rows[0]]
+    vals = np.array([[float(v) if v.strip() not in ("", "nan") else np.nan for v in r] for r in rows[1:]])
+    vals = vals.reshape(-1, len(names))
+    return {n: vals[:, k] for k, n in enumerate(names)}
 
 
 def _period(t: np.ndarray, y: np.ndarray) -> float | None:
@@ -678,13 +688,18 @@ def compare_seed(dir_a: str, dir_b: str, json_path: str | None) -> int:
     out["period_a_s"], out["period_b_s"] = per_a, per_b
     out["period_rel_diff"] = abs(per_a - per_b) / per_a if per_a and per_b else None
     out["left_probe_max_diff_m"] = float(np.nanmax(np.abs(pa["left"][:n] - pb["left"][:n])))
+    fits = [((out.get(f"summary_{d.name}") or {}).get("period_check") or {}).get("period_fit_s") for d in (a, b)]
+    if all(fits):
+        out["period_fit_s"] = fits
+        out["period_fit_rel_diff"] = abs(fits[0] - fits[1]) / fits[0]
     tol_period, tol_loads = 1e-4, 1e-3
-    ok = (out["period_rel_diff"] is not None and out["period_rel_diff"] <= tol_period
-          and max(out["loads"].values()) <= tol_loads)
+    per_diffs = [v for v in (out["period_rel_diff"], out.get("period_fit_rel_diff")) if v is not None]
+    ok = bool(per_diffs) and max(per_diffs) <= tol_period and max(out["loads"].values()) <= tol_loads
     out["thresholds"] = {"period_rel": tol_period, "loads_rel_to_max": tol_loads}
     out["pass"] = bool(ok)
     print(f"seed case {a.name} vs {b.name}: {n} frames; period {_f(per_a, '{:.6f}')} s vs {_f(per_b, '{:.6f}')} s "
-          f"(rel. diff {_f(out['period_rel_diff'], '{:.2e}')}); max load diff / max load: "
+          f"(rel. diff {_f(out['period_rel_diff'], '{:.2e}')}; fitted: {_f(out.get('period_fit_rel_diff'), '{:.2e}')});"
+          " max load diff / max load: "
           + ", ".join(f"{c} {v:.2e}" for c, v in out["loads"].items())
           + f"; left probe max diff {out['left_probe_max_diff_m']:.2e} m -> {'PASS' if ok else 'FAIL'}"
           f" (period <= {tol_period:g}, loads <= {tol_loads:g})")
@@ -716,6 +731,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="JSON output path (default benchmarks/results/bench.json; with --compare-seed: none)")
     p.add_argument("--compare-seed", nargs=2, metavar=("DIR_A", "DIR_B"),
                    help="compare two `warp-isph run` output folders (CPU vs CUDA) instead")
+    p.add_argument("--from-json", nargs="+", metavar="JSON",
+                   help="print the tables of saved runs (several files are merged; exponents over all sizes)")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     return p
 
@@ -726,6 +743,16 @@ def main(argv=None) -> int:
         return worker_main(json.loads(args.worker))
     if args.compare_seed:
         return compare_seed(*args.compare_seed, args.json)
+    if args.from_json:
+        reports = [json.loads(Path(f).read_text()) for f in args.from_json]
+        merged = dict(reports[0])
+        merged["results"] = [r for rep in reports for r in rep["results"]]
+        merged["ratios"] = ratios(merged["results"])
+        merged["exponents"] = exponents(merged["results"])
+        print_tables(merged)
+        if args.json:
+            _write(merged, Path(args.json))
+        return 0
     if args.quick:
         args.sizes, args.steps, args.warmup = "1k,2k", 2, 1
     sizes = [parse_size(s) for s in args.sizes.split(",") if s.strip()]

@@ -175,6 +175,8 @@ class BaselineISPH:
             self.surface_threshold = self.divergence_threshold = self.wall_threshold = -1.0
             self.second_threshold = 0.0
         self.position_update = 1.0 if getattr(cfg, "position_update", "trapezoidal") == "symplectic" else 0.0
+        # r* = r + theta u* dt (theta = 1: the seed's eq. (5); solvers without the option use 1)
+        self.theta = float(getattr(cfg, "predictor_theta", 1.0))
         src = cfg.ppe_source
         self.w_div = 0.0 if src == "density" else 1.0
         self.w_rho = {"density": 1.0, "divergence": 0.0, "mixed": cfg.density_relaxation}[src]
@@ -275,7 +277,7 @@ class BaselineISPH:
         f -= np.outer(f @ self.plane_normal, self.plane_normal)   # 2D: no out-of-plane force
         us = v[:nf] + f * dt
         vs[:nf] = us
-        xs[:nf] = x[:nf] + us * dt
+        xs[:nf] = x[:nf] + self.theta * us * dt
         c["x_star"], c["v_star"], c["acc_visc"] = xs, vs, a
 
     def _density(self, c: dict) -> None:
