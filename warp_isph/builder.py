@@ -39,7 +39,7 @@ class ModelBuilder:
     """
 
     def __init__(self, tank: Tank, spacing: float, *, rest_density: float = 1000.0,
-                 viscosity: float = 0.0, gravity: float = 9.81, h_factor: float = 1.3,
+                 viscosity: float = 0.0, gravity: float = 9.81, h_factor: float = 1.7,
                  kernel: str = "cubic"):
         if tank.dim not in (2, 3):
             raise CaseError("tank.size must have 2 (L, H) or 3 (Lx, Ly, H) entries")

@@ -68,6 +68,7 @@ class SolverConfig:
     wall_threshold: float = 0.95
     surface_correction: bool = False
     position_update: str = "trapezoidal"
+    predictor_theta: float = 0.5
     surface_pressure: bool = True
     second_layer_threshold: float | None = None
     surface_depth_scale: float = 1.0

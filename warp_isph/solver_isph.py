@@ -228,7 +228,7 @@ class SolverISPH:
         wp.launch(KS.predict, dim=self.n,
                   inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, m.n_fluid,
                           self.nbr_count, self.nbr_index, mass, m.viscosity, m.rho_ref, inv_h, alpha, kind,
-                          self.eta2, control.frame, self.dt, self.plane_normal],
+                          self.eta2, control.frame, self.dt, self.plane_normal, self.config.predictor_theta],
                   outputs=[self.x_star, self.v_star, self.acc_visc], device=self.device)
 
     def _density(self, control: Control) -> None:

@@ -37,6 +37,7 @@ def predict(
     frame: wp.array(dtype=FrameMotion),
     dt: wp.array(dtype=float),
     plane_normal: wp.vec3,
+    theta: float,
     x_star: wp.array(dtype=wp.vec3),
     v_star: wp.array(dtype=wp.vec3),
     acc_visc: wp.array(dtype=wp.vec3),
@@ -44,7 +45,13 @@ def predict(
     """Eqs. (3)-(5): u* = u + (f + nu lap u) dt, r* = r + u* dt, viscous term (24).
 
     In 2D the body force's component along ``plane_normal`` (the out-of-plane
-    axis) is dropped: a 2D section has no out-of-plane motion."""
+    axis) is dropped: a 2D section has no out-of-plane motion.
+
+    ``theta`` places the point where the pressure is computed: r* = r + theta u* dt.
+    theta = 1 is the seed's eq. (5); theta = 1/2 (a midpoint) makes the step
+    energy-neutral for a linear oscillator (with eq. (8)'s trapezoidal position
+    update the amplification factor per step has determinant 1 - (1 - theta) k dt^2
+    ... exactly 1 at theta = 1/2, 1 - k dt^2 / 2 at theta = 1: numerical damping)."""
     i = wp.tid()
     if i >= n_fluid:
         x_star[i] = x[i]
@@ -73,7 +80,7 @@ def predict(
     f = f - wp.dot(f, plane_normal) * plane_normal
     us = vi + f * dt[0]
     v_star[i] = us
-    x_star[i] = xi + us * dt[0]
+    x_star[i] = xi + theta * us * dt[0]
 
 
 @wp.kernel

@@ -1,0 +1,113 @@
+"""The ISPH engine on the seed's tank: hydrostatics, loads, free surface, sloshing period.
+
+Coarse versions of the validation cases (validation/seed_sloshing.py and
+validation/hydrostatic.py run the full ones). Reference values:
+REFERENCE_DATA.md sections 1 and 3 (copied into validation/ref/).
+"""
+
+import numpy as np
+import pytest
+
+from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank
+from warp_isph.analysis import fit_damped_harmonic, linear_period, third_order_period
+from warp_isph.case import Case
+from warp_isph.probes import ProbeSet, WaveProbe
+from warp_isph.runner import Simulation
+
+G = 9.81
+RHO = 1000.0
+
+
+def run_still_water(dim, dx, H=0.05, size=None, t_end=0.6, nu=2e-4):
+    size = size or ((0.1, 0.065) if dim == 2 else (0.06, 0.03, 0.065))
+    model = ModelBuilder(Tank(size=size), dx, viscosity=nu).fill(H).finalize("cpu")
+    solver = SolverISPH(model, SolverConfig())
+    s0, s1, ctl = model.state(), model.state(), model.control()
+    t, fz = 0.0, []
+    while t < t_end:
+        dt = solver.stable_dt(s0, ctl)
+        solver.step(s0, s1, ctl, dt)
+        s0, s1 = s1, s0
+        t += dt
+        if t > 0.5 * t_end:
+            fz.append(solver.loads().force[2])
+    return model, solver, s0, np.array(fz)
+
+
+@pytest.fixture(scope="module")
+def still_2d():
+    return run_still_water(2, 0.0025)
+
+
+def test_hydrostatic_pressure_against_depth(still_2d):
+    model, solver, state, _ = still_2d
+    nf = model.n_fluid
+    x = state.particle_x.numpy()[:nf]
+    p = state.particle_p.numpy()[:nf]
+    depth = model.still_water_level - x[:, 2]
+    # particles deeper than a quarter of the depth and away from the side walls by 2h
+    sel = (depth > 0.25 * model.still_water_level) & (np.abs(x[:, 0]) < 0.05 - 2 * model.h)
+    rel = p[sel] / (RHO * G * depth[sel]) - 1.0
+    # 2 %: the issue's bound; the lattice's gradient factor (1.05 % in 2D at h = 1.3 dx) is inside it
+    assert np.max(np.abs(np.mean(rel))) < 0.02
+    assert np.percentile(np.abs(rel), 90) < 0.03
+
+
+def test_hydrostatic_vertical_force_is_minus_weight(still_2d):
+    model, _, _, fz = still_2d
+    weight = model.liquid_mass * G
+    # time average over the settled half of the run: within 1 % of the weight
+    assert abs(np.mean(fz) / -weight - 1.0) < 0.01
+
+
+def test_no_particle_inside_a_wall_and_surface_flags_on_top(still_2d):
+    model, solver, state, _ = still_2d
+    nf = model.n_fluid
+    x = state.particle_x.numpy()[:nf]
+    half = 0.05
+    assert np.all(np.abs(x[:, 0]) < half) and np.all(x[:, 2] > 0.0)
+    flags = solver.free_surface_flags() != 0
+    assert flags.any()
+    # free-surface (Dirichlet) particles only in the top layers: within 3 spacings of the surface
+    assert np.all(x[flags, 2] > model.still_water_level - 3.0 * model.spacing)
+
+
+def test_hydrostatic_3d_force():
+    # 3D at 4 mm: 15 x 10 particles over the floor, 12 over the depth (at 6 across, the
+    # bottom corners' fluid sinks into the corner: too coarse for a 3D corner)
+    model, _, _, fz = run_still_water(3, 0.004, size=(0.06, 0.04, 0.065), t_end=0.3)
+    assert abs(np.mean(fz) / -(model.liquid_mass * G) - 1.0) < 0.01
+
+
+def test_seed_sloshing_period_coarse():
+    """Seed case at 2.5 mm (20 particles over the depth) for three periods.
+
+    Measured: -2.6 % period error at 2.5 mm, -1.0 % at 2 mm; it converges with
+    the spacing (validation/seed_sloshing.py runs 1 mm). Bound here: 4 %.
+    """
+    case = Case.load("cosine-sloshing", ["numerics.spacing=0.0025", "numerics.end_time=1.15"])
+    sim = Simulation(case)
+    t, eta = [], []
+    k = 0
+    while sim.time < 1.15 - 1e-9:
+        k += 1
+        sim.advance(k * 0.005)
+        t.append(sim.time)
+        eta.append(sim.probes.evaluate(sim.state)["left"])
+    T3 = third_order_period(0.1, 0.05, 0.005)
+    fit = fit_damped_harmonic(np.array(t), np.array(eta), linear_period(0.1, 0.05))
+    assert abs(fit["period"] / T3 - 1.0) < 0.04
+    assert fit["amplitude_ratio_per_period"] > 0.7
+    # the fitted first-harmonic amplitude starts near the initial 5 mm crest (staircase at 2.5 mm)
+    assert 0.003 < fit["amplitude"] < 0.006
+
+
+def test_probe_reads_initial_cosine_surface():
+    case = Case.load("cosine-sloshing", ["numerics.spacing=0.002", "numerics.end_time=0.01"])
+    sim = Simulation(case)
+    xs = np.linspace(-0.04, 0.04, 9)
+    probes = ProbeSet(sim.solver, [WaveProbe(f"p{k}", (x,)) for k, x in enumerate(xs)])
+    eta = np.array(list(probes.evaluate(sim.state).values()))
+    exact = 0.005 * np.cos(np.pi * (xs + 0.05) / 0.1)
+    # the lattice fills columns in whole particles: the surface is a staircase of step dx
+    assert np.max(np.abs(eta - exact)) < 0.75 * 0.002
