@@ -98,9 +98,10 @@ def _out_dir(path: Path) -> Path:
 def _usd_writer(path: Path):
     try:
         from warp_isph.adapters.usd import UsdWriter
+
+        return UsdWriter(path)      # pxr is imported here: a missing usd-core raises ImportError
     except ImportError as exc:
         raise CaseError(f"--usd: {exc}; allowed: install usd-core (pip install warp-isph[usd])") from None
-    return UsdWriter(path)
 
 
 def _report(summary: dict, name: str, out: Path) -> int:
