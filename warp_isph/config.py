@@ -35,7 +35,14 @@ class SolverConfig:
             flat lattice surface, 0.877 for the cubic spline at h = 1.3 dx in
             2D; the seed's rho*/rho0 < beta).
         wall_threshold: a wall particle whose rho*/rho_rest falls below this
-            (the liquid has left part of its support) gets p = 0 [-].
+            (the liquid has left part of its support) gets p = 0 [-]. None:
+            0.95 with the seed's "density" source (whose deficient-density
+            suction would otherwise pull liquid into the wall), 0 (wet walls
+            always solve the PPE) with "divergence" and "mixed", so liquid
+            running along a wall under a thin free surface (a dam-break
+            front) is still held off it.
+        wall_suction: keep negative wall pressures (False: set them to 0,
+            so walls push the liquid but never pull it into themselves).
         surface_correction: free-surface particles take their pressure
             gradient in kernel-gradient-corrected form (see
             :func:`warp_isph.kernels.step.correct`); False keeps (17) for all.
@@ -65,7 +72,8 @@ class SolverConfig:
     density_relaxation: float = 0.05
     free_surface: str = "density"
     free_surface_threshold: float | None = None
-    wall_threshold: float = 0.95
+    wall_threshold: float | None = None
+    wall_suction: bool = False
     surface_correction: bool = False
     position_update: str = "trapezoidal"
     predictor_theta: float = 0.5
@@ -105,6 +113,8 @@ class SolverConfig:
             val = getattr(self, name)
             if val is not None and not 0.0 < val < 1.5:
                 raise CaseError(f"{name} must be in (0, 1.5) (got {val})")
+        if self.wall_threshold is None:
+            self.wall_threshold = 0.95 if self.ppe_source == "density" else 0.0
         if self.ppe_max_iterations < 1:
             raise CaseError("ppe_max_iterations must be >= 1")
         if self.neighbour_skin < 0.0:

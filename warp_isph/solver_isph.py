@@ -280,6 +280,9 @@ class SolverISPH:
             total = self._rhs_reduce(self._rhs_rows, self.n)
             wp.launch(KS.rhs_remove_mean, dim=self.n, inputs=[self.cg.b, self.dirichlet, total], device=dev)
         self.cg.solve(self.diag, self.offd, self.nbr_count, self.nbr_index)
+        if self.config.wall_suction is False and self.model.n_wall > 0:
+            wp.launch(KS.clamp_wall_pressure, dim=self.model.n_wall, inputs=[self.cg.x, self.model.n_fluid],
+                      device=dev)
         if self.pin >= 0:
             wp.launch(KS.pressure_reference, dim=1, inputs=[self.cg.x, self.pin, self.pin_value],
                       outputs=[self._shift], device=dev)

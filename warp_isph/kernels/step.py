@@ -464,3 +464,13 @@ def pressure_shift(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.i
     i = wp.tid()
     if dirichlet[i] == 0:
         x[i] = x[i] + shift[0]
+
+
+@wp.kernel
+def clamp_wall_pressure(p: wp.array(dtype=wp.float64), n_fluid: int):
+    """Wall particles push, never pull: a negative wall pressure (the PPE's
+    answer where liquid drains away from a wall, e.g. a falling surface along it)
+    would suck fluid particles into the wall, so it is set to zero."""
+    i = wp.tid() + n_fluid
+    if p[i] < wp.float64(0.0):
+        p[i] = wp.float64(0.0)
