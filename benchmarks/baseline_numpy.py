@@ -195,6 +195,18 @@ class BaselineISPH:
         self.last: dict = {}
         self.iterations: list[int] = []
 
+    @property
+    def box(self):
+        m = self.model
+        L3 = m.tank.lengths3()
+        eps = 0.1 * m.spacing
+        lo = np.array([-0.5 * L3[0] + eps, -0.5 * L3[1] + eps, eps])
+        hi = np.array([0.5 * L3[0] - eps, 0.5 * L3[1] - eps, L3[2] - eps if m.tank.closed else 1e30])
+        axes = [True, True, True]
+        if m.dim == 2:
+            axes[1 if m.tank.plane == "xz" else 0] = False
+        return lo, hi, axes
+
     def _pressure_pin(self) -> int:
         m = self.model
         if not m.tank.closed or m.still_water_level < m.tank.height - 0.5 * m.spacing:
@@ -228,8 +240,14 @@ class BaselineISPH:
             dt = min(dt, cfg.viscous_dt_factor * self.dx**2 / self.nu)
         fr = self.frame
         L = float(np.max(self.model.tank.lengths3()))
-        amax = (np.linalg.norm(fr.gravity) + np.linalg.norm(fr.accel) + np.linalg.norm(fr.omega_dot) * L
-                + np.linalg.norm(fr.omega) ** 2 * L)
+        # the last step's pressure acceleration |u_n - u*| / dt, as the solver
+        a_press = 0.0
+        last = getattr(self, "_last_v_star", None)
+        if last is not None and self._last_dt > 0.0:
+            a_press = float(np.max(np.linalg.norm(state["v"][: self.nf] - last[: self.nf], axis=1),
+                                   initial=0.0)) / self._last_dt
+        amax = (np.linalg.norm(fr.gravity) + np.linalg.norm(fr.accel) + a_press
+                + np.linalg.norm(fr.omega_dot) * L + np.linalg.norm(fr.omega) ** 2 * L)
         if amax > 0.0:
             dt = min(dt, cfg.force_dt_factor * math.sqrt(self.h / amax))
         return dt
@@ -242,6 +260,8 @@ class BaselineISPH:
             t0 = time.perf_counter()
             getattr(self, "_" + name)(ctx)
             self.timings[name] = time.perf_counter() - t0
+        self._last_v_star = ctx["v_star"]
+        self._last_dt = float(dt)
         return out
 
     def _neighbours(self, c: dict) -> None:
@@ -371,6 +391,8 @@ class BaselineISPH:
         M = sp.diags(1.0 / c["diag"])
         p, info = spla.cg(c["A"], c["b"], x0=c["x0"], rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=M,
                           callback=count)
+        if not self.cfg.wall_suction:
+            p[self.nf:] = np.maximum(p[self.nf:], 0.0)     # walls push, never pull (as the solver)
         if self.pin >= 0:
             act = c["dirichlet"] == 0
             p[act] += self.pin_value - p[self.pin]
@@ -403,6 +425,15 @@ class BaselineISPH:
         v_new[:nf] = vn
         pu = self.position_update
         x_new[:nf] = s["x"][:nf] + (0.5 * (1.0 - pu) * s["v"][:nf] + (0.5 + 0.5 * pu) * vn) * dt
+        # the solver's wall-crossing safeguard: back onto the liquid side, no velocity into the wall
+        lo, hi, axes = self.box
+        for ax in range(3):
+            if axes[ax]:
+                below, above = x_new[:nf, ax] < lo[ax], x_new[:nf, ax] > hi[ax]
+                x_new[:nf, ax] = np.clip(x_new[:nf, ax], lo[ax], hi[ax])
+                vn[below, ax] = np.maximum(vn[below, ax], 0.0)
+                vn[above, ax] = np.minimum(vn[above, ax], 0.0)
+        v_new[:nf] = vn
         out = c["out"]
         out.update(x=x_new, v=v_new, rho=rho.copy(), p=p.copy())
 

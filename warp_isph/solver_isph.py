@@ -27,7 +27,7 @@ from .config import SolverConfig
 from .kernels import neighbours as KN
 from .kernels import step as KS
 from .kernels.loads import LOAD_COLUMNS, wall_loads
-from .kernels.reduce import max_partials, max_speed_partial
+from .kernels.reduce import max_difference_partial, max_partials, max_speed_partial
 from .linalg import JacobiPCG, Reducer
 from .model import Control, Model, State
 from .sph import kernel_alpha, kernel_id, lattice_surface_ratios
@@ -145,6 +145,17 @@ class SolverISPH:
         self._rhs_reduce = Reducer(2, nchunks, dev)
         self._shift = z(wp.float64, 1)
         self.steps = 0
+        self._last_dt = 0.0
+        # tank box for the wall-crossing safeguard: the wall surfaces, 0.1 spacing inside
+        L3 = model.tank.lengths3()
+        eps = 0.1 * dx
+        lo = np.array([-0.5 * L3[0] + eps, -0.5 * L3[1] + eps, eps])
+        hi = np.array([0.5 * L3[0] - eps, 0.5 * L3[1] - eps, L3[2] - eps if model.tank.closed else 1e30])
+        axes = np.ones(3)
+        if model.dim == 2:
+            axes[1 if model.tank.plane == "xz" else 0] = 0.0
+        self._box_lo, self._box_hi, self._box_axes = wp.vec3(*lo), wp.vec3(*hi), wp.vec3(*axes)
+        self.wall_hits = z(wp.int32, 1)
         self.rho_rest = self._rest_density()
         ref = np.asarray(model.tank.reference_point, dtype=np.float32)
         self.ref = wp.vec3(*ref)
@@ -219,6 +230,7 @@ class SolverISPH:
         ]
 
     def _neighbours(self, state_in: State, dt: float) -> None:
+        self._last_dt = float(dt)
         wp.launch(KS.set_scalar, dim=1, inputs=[float(dt)], outputs=[self.dt], device=self.device)
         self.build_neighbours(state_in.particle_x)
 
@@ -295,9 +307,10 @@ class SolverISPH:
                   inputs=[state_in.particle_x, state_in.particle_v, self.x_star, self.v_star, self.rho_star,
                           self.cg.x, m.n_fluid, self.nbr_count, self.nbr_index, mass, m.rho_ref, inv_h, alpha,
                           kind, self.dt, self.dirichlet, int(self.config.surface_correction), self.plane_normal,
-                          1.0 if self.config.position_update == "symplectic" else 0.0],
+                          1.0 if self.config.position_update == "symplectic" else 0.0, self._box_lo, self._box_hi,
+                          self._box_axes],
                   outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
-                           state_out.particle_p], device=self.device)
+                           state_out.particle_p, self.wall_hits], device=self.device)
 
     def _loads(self, state_in: State, state_out: State) -> None:
         m = self.model
@@ -318,6 +331,16 @@ class SolverISPH:
         wp.launch(max_partials, dim=1, inputs=[self.speed_partial, self.nchunks], outputs=[self.speed],
                   device=self.device)
         vmax = float(self.speed.numpy()[0])
+        # pressure acceleration of the last step, |u_n - u*| / dt_(n-1): the body-force limit must see it
+        # (a dam break's toe is accelerated far beyond g in its first steps)
+        a_press = 0.0
+        if self.steps > 0 and self._last_dt > 0.0:
+            wp.launch(max_difference_partial, dim=self.nchunks,
+                      inputs=[state.particle_v, self.v_star, m.n_fluid, self.nchunks],
+                      outputs=[self.speed_partial], device=self.device)
+            wp.launch(max_partials, dim=1, inputs=[self.speed_partial, self.nchunks], outputs=[self.speed],
+                      device=self.device)
+            a_press = float(self.speed.numpy()[0]) / self._last_dt
         dt = cfg.dt_max
         if vmax > 0.0:
             dt = min(dt, cfg.cfl * m.spacing / vmax)
@@ -325,7 +348,7 @@ class SolverISPH:
             dt = min(dt, cfg.viscous_dt_factor * m.spacing**2 / m.viscosity)
         fm = control.motion
         L = float(np.max(m.tank.lengths3()))
-        amax = (np.linalg.norm(np.array(fm.gravity)) + np.linalg.norm(np.array(fm.accel))
+        amax = (np.linalg.norm(np.array(fm.gravity)) + np.linalg.norm(np.array(fm.accel)) + a_press
                 + np.linalg.norm(np.array(fm.omega_dot)) * L + np.linalg.norm(np.array(fm.omega)) ** 2 * L)
         if amax > 0.0:
             dt = min(dt, cfg.force_dt_factor * math.sqrt(m.h / amax))
@@ -341,6 +364,7 @@ class SolverISPH:
     def stats(self) -> dict:
         s = self.cg.stats()
         s["neighbour_overflow"] = int(self.overflow.numpy()[0])
+        s["wall_crossings"] = int(self.wall_hits.numpy()[0])
         s["steps"] = self.steps
         return s
 

@@ -51,3 +51,16 @@ def max_partials(partial: wp.array(dtype=float), nchunks: int, out: wp.array(dty
     for k in range(nchunks):
         s = wp.max(s, partial[k])
     out[0] = s
+
+
+@wp.kernel
+def max_difference_partial(a: wp.array(dtype=wp.vec3), b: wp.array(dtype=wp.vec3), n: int, nchunks: int,
+                           partial: wp.array(dtype=float)):
+    """Largest |a_i - b_i| over a strided slice (the pressure part of the last velocity change)."""
+    k = wp.tid()
+    s = float(0.0)
+    i = k
+    while i < n:
+        s = wp.max(s, wp.length(a[i] - b[i]))
+        i += nchunks
+    partial[k] = s

@@ -379,10 +379,14 @@ def correct(
     surface_correction: int,
     plane_normal: wp.vec3,
     position_update: float,
+    box_lo: wp.vec3,
+    box_hi: wp.vec3,
+    box_axes: wp.vec3,
     x_out: wp.array(dtype=wp.vec3),
     v_out: wp.array(dtype=wp.vec3),
     rho_out: wp.array(dtype=float),
     p_out: wp.array(dtype=float),
+    wall_hits: wp.array(dtype=wp.int32),
 ):
     """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions.
 
@@ -422,8 +426,26 @@ def correct(
         if wp.abs(wp.determinant(mm)) > 0.05:
             a = -(wp.inverse(mm) @ g) / rho_i
     vn = v_star[i] + a * dt[0]
+    xn = x[i] + (0.5 * (1.0 - position_update) * v[i] + (0.5 + 0.5 * position_update) * vn) * dt[0]
+    # Safeguard: a particle that crossed a wall surface of the (box) tank is put back on
+    # the liquid side and loses its velocity into the wall. Counted in wall_hits.
+    hit = int(0)
+    for c in range(3):
+        if box_axes[c] > 0.0:
+            if xn[c] < box_lo[c]:
+                xn[c] = box_lo[c]
+                if vn[c] < 0.0:
+                    vn[c] = 0.0
+                hit = 1
+            elif xn[c] > box_hi[c]:
+                xn[c] = box_hi[c]
+                if vn[c] > 0.0:
+                    vn[c] = 0.0
+                hit = 1
+    if hit != 0:
+        wp.atomic_add(wall_hits, 0, 1)
     v_out[i] = vn
-    x_out[i] = x[i] + (0.5 * (1.0 - position_update) * v[i] + (0.5 + 0.5 * position_update) * vn) * dt[0]
+    x_out[i] = xn
 
 
 @wp.kernel
