@@ -200,24 +200,26 @@ class TankState:
     """A full snapshot of a :class:`TankCoSimulation` (for rollback and serialization).
 
     time: co-simulation time [s]; start_time: the time of ``setup``;
-    sim_time / steps: the solver's own clock and step count; particles:
-    ``State.to_numpy()`` (positions, velocities, density, pressure, float32);
-    inputs: the 18 held inputs in :data:`INPUT_NAMES` order (as set, in the
-    chosen axes); outputs: the outputs at ``time``; failed: the reason of a
-    failed step (None if none).
+    arrays / meta: :meth:`warp_isph.runner.Simulation.checkpoint_data` --
+    particles, the solver's carried-over buffers, clocks and the frame motion,
+    everything the next step depends on; inputs: the 18 held inputs in
+    :data:`INPUT_NAMES` order (as set, in the chosen axes); outputs: the
+    outputs at ``time``; failed: the reason of a failed step (None if none).
     """
 
     time: float
     start_time: float
-    sim_time: float
-    steps: int
-    particles: dict[str, np.ndarray]
+    arrays: dict[str, np.ndarray]
+    meta: dict
     inputs: np.ndarray
     outputs: dict[str, float]
-    n_particles: int
     case_name: str
     failed: str | None = None
     extra: dict = field(default_factory=dict)
+
+    @property
+    def n_particles(self) -> int:
+        return int(self.meta["n"])
 
 
 def pack_state(state: TankState | None, extra: dict | None = None) -> bytes:
@@ -227,12 +229,11 @@ def pack_state(state: TankState | None, extra: dict | None = None) -> bytes:
     arrays: dict[str, np.ndarray] = {}
     if state is not None:
         header["state"] = {
-            "time": state.time, "start_time": state.start_time, "sim_time": state.sim_time,
-            "steps": state.steps, "outputs": state.outputs, "n_particles": state.n_particles,
+            "time": state.time, "start_time": state.start_time, "meta": state.meta, "outputs": state.outputs,
             "case_name": state.case_name, "failed": state.failed, "extra": state.extra,
-            "particles": sorted(state.particles),
+            "arrays": sorted(state.arrays),
         }
-        arrays = {f"particles.{k}": v for k, v in state.particles.items()}
+        arrays = {f"sim.{k}": v for k, v in state.arrays.items()}
         arrays["inputs"] = np.asarray(state.inputs, dtype=np.float64)
     arrays["header"] = np.frombuffer(json.dumps(header, allow_nan=True).encode("utf-8"), dtype=np.uint8)
     buf = io.BytesIO()
@@ -250,14 +251,46 @@ def unpack_state(data: bytes) -> tuple[TankState | None, dict]:
             st = header["state"]
             if st is None:
                 return None, header.get("extra", {})
-            particles = {k: npz[f"particles.{k}"].copy() for k in st["particles"]}
+            arrays = {k: npz[f"sim.{k}"].copy() for k in st["arrays"]}
             inputs = npz["inputs"].copy()
     except (OSError, KeyError, zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"cannot read a warp_isph FMI state: {exc}") from None
-    state = TankState(time=st["time"], start_time=st["start_time"], sim_time=st["sim_time"], steps=st["steps"],
-                      particles=particles, inputs=inputs, outputs=st["outputs"], n_particles=st["n_particles"],
-                      case_name=st["case_name"], failed=st["failed"], extra=st.get("extra", {}))
+    state = TankState(time=st["time"], start_time=st["start_time"], arrays=arrays, meta=st["meta"], inputs=inputs,
+                      outputs=st["outputs"], case_name=st["case_name"], failed=st["failed"],
+                      extra=st.get("extra", {}))
     return state, header.get("extra", {})
+
+
+# Solver buffers a step reads from the step before (the time step sees the last pressure acceleration,
+# |u - u*| / dt) that Simulation.checkpoint_data() of warp_isph 0.1 (e380d6c) does not yet save. Saved here
+# only while the core's checkpoint lacks them, so that a restored state steps bit for bit as the original.
+_CARRIED_ARRAYS = ("v_star",)
+_CARRIED_SCALARS = ("_last_dt",)
+
+
+def _checkpoint(sim) -> tuple[dict[str, np.ndarray], dict]:
+    arrays, meta = sim.checkpoint_data()
+    arrays = {k: np.array(v, copy=True) for k, v in arrays.items()}
+    meta = copy.deepcopy(meta)
+    solver = sim.solver
+    extra_arrays = {name: getattr(solver, name).numpy().copy() for name in _CARRIED_ARRAYS
+                    if hasattr(solver, name) and f"solver.{name}" not in arrays}
+    arrays.update({f"fmi.solver.{name}": v for name, v in extra_arrays.items()})
+    meta["fmi_solver_scalars"] = {name: float(getattr(solver, name)) for name in _CARRIED_SCALARS
+                                  if hasattr(solver, name)}
+    return arrays, meta
+
+
+def _restore(sim, arrays: dict[str, np.ndarray], meta: dict) -> None:
+    core_arrays = {k: v for k, v in arrays.items() if not k.startswith("fmi.")}
+    scalars = meta.pop("fmi_solver_scalars", {})
+    sim.restore(core_arrays, meta)
+    solver = sim.solver
+    for key, value in arrays.items():
+        if key.startswith("fmi.solver."):
+            getattr(solver, key[len("fmi.solver."):]).assign(value)
+    for name, value in scalars.items():
+        setattr(solver, name, value)
 
 
 class TankCoSimulation:
@@ -410,12 +443,13 @@ class TankCoSimulation:
 
     # -- state ----------------------------------------------------------------
     def get_state(self) -> TankState:
-        """A copy of everything the next steps depend on (particles, clocks, held inputs, outputs)."""
+        """A copy of everything the next steps depend on (:meth:`Simulation.checkpoint_data`, the held
+        inputs, the outputs, the clocks)."""
         if self.time is None:
             raise RuntimeError("call setup(start_time) first")
-        return TankState(time=self.time, start_time=self.start_time, sim_time=self.sim.time,
-                         steps=self.sim.steps, particles=self.sim.state.to_numpy(), inputs=self._inputs.copy(),
-                         outputs=dict(self._outputs), n_particles=self.model.n, case_name=self.case.name,
+        arrays, meta = _checkpoint(self.sim)
+        return TankState(time=self.time, start_time=self.start_time, arrays=arrays, meta=copy.deepcopy(meta),
+                         inputs=self._inputs.copy(), outputs=dict(self._outputs), case_name=self.case.name,
                          failed=self.failed)
 
     def set_state(self, state: TankState) -> None:
@@ -423,9 +457,7 @@ class TankCoSimulation:
         if state.n_particles != self.model.n or state.case_name != self.case.name:
             raise ValueError(f"state of case {state.case_name!r} with {state.n_particles} particles does not fit "
                              f"this tank ({self.case.name!r}, {self.model.n} particles)")
-        self.sim.state.from_numpy({k: np.asarray(v) for k, v in state.particles.items()})
-        self.sim.time = state.sim_time
-        self.sim.steps = state.steps
+        _restore(self.sim, state.arrays, copy.deepcopy(state.meta))
         self.time = state.time
         self.start_time = state.start_time
         self._inputs = np.asarray(state.inputs, dtype=np.float64).copy()

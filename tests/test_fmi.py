@@ -11,7 +11,6 @@ import math
 import subprocess
 import sys
 import zipfile
-from ctypes import byref
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -30,7 +29,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 
 from warp_isph.adapters.fmi import (INPUT_NAMES, MODEL_NAME, TankCoSimulation, build_fmu,  # noqa: E402
                                     build_script_fmu, osp_groups)
-from warp_isph.errors import CaseError, SimulationError  # noqa: E402
+from warp_isph.errors import CaseError  # noqa: E402
 from warp_isph.motion import UniformAccelerationMotion  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
