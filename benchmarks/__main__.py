@@ -419,6 +419,7 @@ def run_baseline(spec: dict) -> dict:
 
 def _result(code, spec, model, geom, per, iters, dts, mem, **kw) -> dict:
     ms = {c: 1e3 * float(np.mean(v)) for c, v in per.items()}
+    ms_min = {c: 1e3 * float(np.min(v)) for c, v in per.items()}
     step_ms = sum(ms[c] for c in PHASES)
     total_ms = step_ms + ms["dt"]
     it = float(np.mean(iters))
@@ -426,7 +427,7 @@ def _result(code, spec, model, geom, per, iters, dts, mem, **kw) -> dict:
         "code": code, "dim": spec["dim"], "case": spec["case"], "size": spec["n"],
         "n_fluid": model.n_fluid, "n_wall": model.n_wall, "n": model.n, "spacing": geom["spacing"],
         "tank": list(geom["size"]), "steps": spec["steps"], "warmup": spec["warmup"], "ppe_tolerance": spec["tol"],
-        "ms": ms, "ms_per_step_samples": {c: [1e3 * x for x in v] for c, v in per.items()},
+        "ms": ms, "ms_min": ms_min, "total_ms_min": sum(ms_min.values()), "ms_per_step_samples": {c: [1e3 * x for x in v] for c, v in per.items()},
         "step_ms": step_ms, "total_ms": total_ms,
         "cg_iterations": it, "cg_iterations_per_step": iters,
         "cg_ms_per_iteration": ms["cg"] / it if it else None,
@@ -544,6 +545,9 @@ def ratios(results: list[dict]) -> list[dict]:
             row["note"] = (b or {}).get("skipped", "baseline not run")
         else:
             row["speedup_particle_steps"] = w["fluid_particle_steps_per_s"] / b["fluid_particle_steps_per_s"]
+            if w.get("total_ms_min") and b.get("total_ms_min"):
+                # from the per-phase minima over the timed steps (less sensitive to other load on the machine)
+                row["speedup_min"] = b["total_ms_min"] / w["total_ms_min"]
             row["speedup_by_phase"] = {c: (b["ms"][c] / w["ms"][c] if w["ms"][c] > 0 else None) for c in COLUMNS}
             row["speedup_cg_per_iteration"] = (b["cg_ms_per_iteration"] / w["cg_ms_per_iteration"]
                                                if w["cg_ms_per_iteration"] and b["cg_ms_per_iteration"] else None)
@@ -591,15 +595,17 @@ def print_tables(report: dict, file=sys.stdout) -> None:
       "arr MB = Warp arrays held by the solver and states)")
     if report["ratios"]:
         p("")
-        p("speed-up of warp_isph over the numpy/scipy baseline (fluid particle-steps per second), same steps:")
-        p(f"{'dim':>3s} {'case':11s} {'N_fluid':>8s} {'speedup':>8s} {'CG/it':>7s} {'it W':>6s} {'it B':>6s}  by phase")
+        p("speed-up of warp_isph over the numpy/scipy baseline (fluid particle-steps per second), same steps;")
+        p("(min) = from the per-phase minima over the timed steps:")
+        p(f"{'dim':>3s} {'case':11s} {'N_fluid':>8s} {'speedup':>8s} {'(min)':>6s} {'CG/it':>7s} {'it W':>6s}"
+          f" {'it B':>6s}  by phase")
         for r in report["ratios"]:
             if "note" in r:
                 p(f"{r['dim']:>3d} {r['case']:11s} {r['n_fluid']:>8d}  baseline skipped: {r['note']}")
                 continue
             ph = " ".join(f"{c}={_f(v, '{:.2f}')}" for c, v in r["speedup_by_phase"].items())
             p(f"{r['dim']:>3d} {r['case']:11s} {r['n_fluid']:>8d} {r['speedup_particle_steps']:>8.2f}"
-              f" {_f(r['speedup_cg_per_iteration'], '{:.2f}'):>7s} {r['cg_iterations_warp']:>6.1f}"
+              f" {_f(r.get('speedup_min'), '{:.2f}'):>6s} {_f(r['speedup_cg_per_iteration'], '{:.2f}'):>7s} {r['cg_iterations_warp']:>6.1f}"
               f" {r['cg_iterations_baseline']:>6.1f}  {ph}")
     if report["exponents"]:
         p("")
