@@ -59,10 +59,12 @@ def _table_motion(csv_text: str) -> tuple[list, dict]:
 
 TABLE_HELP = ("a CSV file (path relative to the case file) with a header row: time and any of surge, sway, heave, "
               "roll, pitch, yaw (m, rad), at least 4 rows, time increasing")
-NUMERICS_KEYS = ("cfl, density_relaxation, dt, dt_max, dt_min, end_time, force_dt_factor, free_surface, "
-                 "free_surface_threshold, h_factor, kernel, max_neighbours, neighbour_skin, position_update, "
-                 "ppe_max_iterations, ppe_source, ppe_tolerance, reductions, second_layer_threshold, spacing, "
-                 "surface_correction, surface_depth_scale, surface_pressure, viscous_dt_factor, wall_threshold")
+# the [numerics] keys are the case keys plus every SolverConfig field: derive them, so a new option
+# does not break the expected message (the message format is what this table checks)
+from warp_isph.case import SCHEMA  # noqa: E402
+
+NUMERICS_KEYS = ", ".join(sorted(SCHEMA["numerics"]))
+assert {"spacing", "end_time", "dt", "ppe_tolerance", "kernel"} <= set(SCHEMA["numerics"])
 
 BAD_CASES = [
     ("unknown-top-key", [('name = "t"', 'name = "t"\ncolour = "red"')], {},
@@ -227,17 +229,21 @@ def test_bad_override(tmp_path, capsys, name, sets, message):
     assert (rc, out, err) == (2, "", f"error: {message}\n")
 
 
+from warp_isph.case import builtin_cases  # noqa: E402
+
+BUILTINS = ", ".join(sorted(builtin_cases()))
+
+
 @pytest.mark.parametrize("argv, message", [
-    (["run", "no-such-case"], "error: no-such-case: unknown case; allowed: a built-in case (cosine-sloshing, "
-                              "dam-break, hydrostatic) or the path of a .toml file\n"),
-    (["run", "missing.toml"], "error: missing.toml: no such case file; allowed: a built-in case (cosine-sloshing, "
-                              "dam-break, hydrostatic) or the path of a .toml file\n"),
+    (["run", "no-such-case"], f"error: no-such-case: unknown case; allowed: a built-in case ({BUILTINS}) "
+                              "or the path of a .toml file\n"),
+    (["run", "missing.toml"], f"error: missing.toml: no such case file; allowed: a built-in case ({BUILTINS}) "
+                              "or the path of a .toml file\n"),
     (["run", "hydrostatic", "--checkpoint-every", "-1"],
      "error: --checkpoint-every: -1.0 is out of range; allowed: a number > 0 [s] of simulated time\n"),
     (["resume", "/nonexistent/run"],
      "error: resume /nonexistent/run: no such folder; allowed: the output folder of an interrupted run\n"),
-    (["cases", "show", "nope"], "error: cases show: 'nope' is not a built-in case; allowed: cosine-sloshing, "
-                                "dam-break, hydrostatic\n"),
+    (["cases", "show", "nope"], f"error: cases show: 'nope' is not a built-in case; allowed: {BUILTINS}\n"),
 ])
 def test_bad_arguments(capsys, argv, message):
     rc, out, err = _cli(capsys, *argv)
@@ -474,16 +480,19 @@ def test_guards_stop_the_run(tmp_path, capsys, sets, reason):
 
 
 def test_particle_outside_the_tank(tmp_path, monkeypatch):
-    real_step = Simulation.step
+    # injected after a frame's last step (the step's own wall-crossing safeguard would put a
+    # particle that crossed a wall back): the frame check must catch it
+    real_advance = Simulation.advance
 
-    def step(self, dt):
-        real_step(self, dt)
-        if self.steps == 4:
+    def advance(self, t_end, *args, **kwargs):
+        real_advance(self, t_end, *args, **kwargs)
+        if self.steps >= 4 and not getattr(self, "_injected", False):
+            self._injected = True
             x = self.state.particle_x.numpy()
             x[7] = (0.5, 0.0, 0.02)
             self.state.particle_x.assign(x)
 
-    monkeypatch.setattr(Simulation, "step", step)
+    monkeypatch.setattr(Simulation, "advance", advance)
     case = Case.load("cosine-sloshing", ["numerics.spacing=0.005", "numerics.end_time=0.05", "output.report=false"])
     summary = run_case(case, tmp_path, progress=False)
     assert summary["status"] == "failed"

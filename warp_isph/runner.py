@@ -290,11 +290,13 @@ class Simulation:
             "solver.ratio": s.ratio.numpy().copy(), "solver.dirichlet": s.dirichlet.numpy().copy(),
             "solver.load_total": s.load_reduce.total.numpy().copy(), "solver.overflow": s.overflow.numpy().copy(),
             "cg.flags": cg.flags.numpy().copy(), "cg.sc": cg.sc.numpy().copy(),
+            "solver.v_star": s.v_star.numpy().copy(), "solver.wall_hits": s.wall_hits.numpy().copy(),
         })
         c = self.control
         fm = c.motion
         meta = {
             "time": self.time, "steps": self.steps, "solver_steps": s.steps, "dt_floor": self.dt_floor,
+            "solver_last_dt": s._last_dt,
             "n": self.model.n, "n_fluid": self.model.n_fluid,
             "diagnostics": {"max_density_error": self.max_density_error, "volume0": self.volume0,
                             "max_volume_change": self.max_volume_change},
@@ -333,6 +335,10 @@ class Simulation:
         s.cg.flags.assign(arrays["cg.flags"])
         s.cg.sc.assign(arrays["cg.sc"])
         s.steps = int(meta["solver_steps"])
+        if "solver.v_star" in arrays:            # the time step's pressure-acceleration term needs them
+            s.v_star.assign(arrays["solver.v_star"])
+            s.wall_hits.assign(arrays["solver.wall_hits"])
+            s._last_dt = float(meta.get("solver_last_dt", 0.0))
         self.time = float(meta["time"])
         self.steps = int(meta["steps"])
         self.dt_floor = float(meta["dt_floor"])
