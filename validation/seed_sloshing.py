@@ -6,7 +6,7 @@ amplitude decay is numerical. Targets (issue 2): period within 1 % over at
 least 3 periods, amplitude loss under 3 % per period, volume change under 1 %;
 a 3D run (tank extruded in y) gives the same period within 1 %.
 
-    python validation/seed_sloshing.py            # 1 mm 2D, 2 mm 2D, 2.5 mm 2D + 3D
+    python validation/seed_sloshing.py            # 1 mm 2D (cubic, Wendland), 2 mm, 2.5 mm 2D + 3D
     python validation/seed_sloshing.py --quick    # 2.5 mm 2D + 3D only
 Writes validation/results/seed_sloshing.json and .png.
 """
@@ -52,6 +52,7 @@ def main() -> None:
     runs = []
     if not args.quick:
         runs.append(one("2D 1 mm", [], base / "2d_1mm"))
+        runs.append(one("2D 1 mm, Wendland C2", ['numerics.kernel="wendland"'], base / "2d_1mm_wendland"))
         runs.append(one("2D 2 mm", ["numerics.spacing=0.002"], base / "2d_2mm"))
     runs.append(one("2D 2.5 mm", ["numerics.spacing=0.0025"], base / "2d_2.5mm"))
     runs.append(one("3D 2.5 mm (Ly = 0.02 m)", ["numerics.spacing=0.0025", "tank.size=[0.1, 0.02, 0.065]",
