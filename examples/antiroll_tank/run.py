@@ -1,6 +1,6 @@
 """Anti-roll tank example: a ship-roll FMU coupled to the warp_isph tank FMU, run with libcosimpy.
 
-    python examples/antiroll_tank/run.py            # about 1-3 minutes on one CPU core
+    python examples/antiroll_tank/run.py            # about 1-4 minutes on one CPU core
     python examples/antiroll_tank/run.py --quick    # 3 s of simulated time (a smoke test)
 
 1. builds ``build/tank.fmu`` (the tank case ``antiroll_tank.toml`` with
