@@ -261,38 +261,6 @@ def unpack_state(data: bytes) -> tuple[TankState | None, dict]:
     return state, header.get("extra", {})
 
 
-# Solver buffers a step reads from the step before (the time step sees the last pressure acceleration,
-# |u - u*| / dt) that Simulation.checkpoint_data() of warp_isph 0.1 (e380d6c) does not yet save. Saved here
-# only while the core's checkpoint lacks them, so that a restored state steps bit for bit as the original.
-_CARRIED_ARRAYS = ("v_star",)
-_CARRIED_SCALARS = ("_last_dt",)
-
-
-def _checkpoint(sim) -> tuple[dict[str, np.ndarray], dict]:
-    arrays, meta = sim.checkpoint_data()
-    arrays = {k: np.array(v, copy=True) for k, v in arrays.items()}
-    meta = copy.deepcopy(meta)
-    solver = sim.solver
-    extra_arrays = {name: getattr(solver, name).numpy().copy() for name in _CARRIED_ARRAYS
-                    if hasattr(solver, name) and f"solver.{name}" not in arrays}
-    arrays.update({f"fmi.solver.{name}": v for name, v in extra_arrays.items()})
-    meta["fmi_solver_scalars"] = {name: float(getattr(solver, name)) for name in _CARRIED_SCALARS
-                                  if hasattr(solver, name)}
-    return arrays, meta
-
-
-def _restore(sim, arrays: dict[str, np.ndarray], meta: dict) -> None:
-    core_arrays = {k: v for k, v in arrays.items() if not k.startswith("fmi.")}
-    scalars = meta.pop("fmi_solver_scalars", {})
-    sim.restore(core_arrays, meta)
-    solver = sim.solver
-    for key, value in arrays.items():
-        if key.startswith("fmi.solver."):
-            getattr(solver, key[len("fmi.solver."):]).assign(value)
-    for name, value in scalars.items():
-        setattr(solver, name, value)
-
-
 class TankCoSimulation:
     """An FMI-style co-simulation of a tank case, in Python.
 
@@ -447,7 +415,8 @@ class TankCoSimulation:
         inputs, the outputs, the clocks)."""
         if self.time is None:
             raise RuntimeError("call setup(start_time) first")
-        arrays, meta = _checkpoint(self.sim)
+        arrays, meta = self.sim.checkpoint_data()
+        arrays = {k: np.array(v, copy=True) for k, v in arrays.items()}
         return TankState(time=self.time, start_time=self.start_time, arrays=arrays, meta=copy.deepcopy(meta),
                          inputs=self._inputs.copy(), outputs=dict(self._outputs), case_name=self.case.name,
                          failed=self.failed)
@@ -457,7 +426,7 @@ class TankCoSimulation:
         if state.n_particles != self.model.n or state.case_name != self.case.name:
             raise ValueError(f"state of case {state.case_name!r} with {state.n_particles} particles does not fit "
                              f"this tank ({self.case.name!r}, {self.model.n} particles)")
-        _restore(self.sim, state.arrays, copy.deepcopy(state.meta))
+        self.sim.restore(state.arrays, copy.deepcopy(state.meta))
         self.time = state.time
         self.start_time = state.start_time
         self._inputs = np.asarray(state.inputs, dtype=np.float64).copy()
