@@ -65,12 +65,15 @@ class ModelBuilder:
         return out
 
     def _horizontal_lattice(self, extra_layers: int = 0) -> list[np.ndarray]:
+        """Cell centres along each horizontal axis; ``extra_layers`` wall layers continue the
+        same lattice outwards, so a tank length that is not a whole number of spacings
+        leaves no gap between liquid and wall (the walls stand at +-n dx / 2 instead)."""
         axes = []
         for length in self.tank.size[:-1]:
             cells = _axis_cells(length, self.dx)
             if extra_layers:
-                k = np.arange(1, extra_layers + 1) - 0.5
-                cells = np.concatenate([-0.5 * length - k[::-1] * self.dx, cells, 0.5 * length + k * self.dx])
+                k = np.arange(1, extra_layers + 1)
+                cells = np.concatenate([cells[0] - k[::-1] * self.dx, cells, cells[-1] + k * self.dx])
             axes.append(cells)
         return axes
 
@@ -122,13 +125,14 @@ class ModelBuilder:
         k = np.arange(1, nl + 1) - 0.5
         z_parts = [-k[::-1] * self.dx, z_in]
         if self.tank.closed:
-            z_parts.append(H + k * self.dx)
+            z_parts.append(nz * self.dx + k * self.dx)   # the roof continues the lattice
         z_all = np.concatenate(z_parts)
         grids = np.meshgrid(*axes, z_all, indexing="ij")
         pts = np.stack([g.ravel() for g in grids], axis=1)
-        inside = (pts[:, -1] > 0.0) & (pts[:, -1] < H)
+        inside = (pts[:, -1] > 0.0) & (pts[:, -1] < nz * self.dx)
         for c, length in enumerate(self.tank.size[:-1]):
-            inside &= np.abs(pts[:, c]) < 0.5 * length
+            half = 0.5 * self.dx * int(math.floor(length / self.dx + 1e-9))
+            inside &= np.abs(pts[:, c]) < half
         pts = pts[~inside]
         return self._embed(pts[:, :-1], pts[:, -1])
 
@@ -142,6 +146,12 @@ class ModelBuilder:
         mass = self.rho0 * self.dx**dim
         rho_ref = mass * lattice_kernel_sum(self.kernel, dim, self.h, self.dx)
         dev = wp.get_device(device)
+        for length in (*self.tank.size[:-1], self.tank.height):
+            n = length / self.dx
+            if abs(n - round(n)) > 1e-6:
+                log.warning("tank size %g m is not a whole number of spacings (%g m): the walls stand "
+                            "at the nearest lattice lines, %g m", length, self.dx,
+                            math.floor(n + 1e-9) * self.dx)
         info = {"wall_layers": self.layers, "h": self.h, "lattice_density_ratio": rho_ref / self.rho0}
         log.info("model: %d fluid + %d wall particles, dx = %g m, h = %g m", len(fluid), len(walls), self.dx, self.h)
         return Model(tank=self.tank, spacing=self.dx, h=self.h, rest_density=self.rho0, viscosity=self.nu,
