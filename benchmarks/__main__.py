@@ -141,8 +141,8 @@ def machine_info(device: str = "cpu") -> dict:
 
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "warp_isph"], cwd=ROOT, capture_output=True,
-                               text=True, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "warp_isph"],
+                               cwd=ROOT, capture_output=True, text=True, timeout=10)
         info["git_commit"] = head.stdout.strip() or None
         info["warp_isph_modified"] = bool(dirty.stdout.strip())
     except (OSError, subprocess.SubprocessError):
