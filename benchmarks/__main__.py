@@ -324,7 +324,7 @@ def run_warp(spec: dict) -> dict:
     dev = wp.get_device(spec["device"])
     t0 = time.perf_counter()
     model, geom = make_model(spec["case"], spec["dim"], spec["n"], dev)
-    cfg = SolverConfig(ppe_tolerance=spec["tol"])
+    cfg = SolverConfig(ppe_tolerance=spec["tol"], ppe_density_tolerance=spec.get("density_tol", 0.0))
     solver = SolverISPH(model, cfg)
     sa, sb, control = model.state(), model.state(), model.control()
     wp.synchronize_device(dev)
@@ -383,7 +383,7 @@ def run_baseline(spec: dict) -> dict:
 
     t0 = time.perf_counter()
     model, geom = make_model(spec["case"], spec["dim"], spec["n"], "cpu")
-    cfg = SolverConfig(ppe_tolerance=spec["tol"])
+    cfg = SolverConfig(ppe_tolerance=spec["tol"], ppe_density_tolerance=spec.get("density_tol", 0.0))
     path = spec.get("rho_rest_path")
     if path and Path(path).exists():
         rho_rest = np.load(path)

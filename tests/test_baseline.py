@@ -39,7 +39,8 @@ REL_TOL = 1e-4
 
 def _pair(tank=(0.1, 0.065), spacing=0.004, fill=0.05, length=None, viscosity=0.0, config=None, motion=None):
     model = ModelBuilder(Tank(size=tank), spacing, viscosity=viscosity).fill(fill, length=length).finalize("cpu")
-    cfg = config or SolverConfig()
+    # the baseline implements the relative-residual test only: compare at ppe_density_tolerance = 0
+    cfg = config or SolverConfig(ppe_density_tolerance=0.0)
     solver = SolverISPH(model, cfg)
     control = model.control()
     if motion:
@@ -105,7 +106,7 @@ def test_same_pressures_dam_break_viscous_moving_frame():
     {"free_surface": "divergence", "surface_correction": True},
 ])
 def test_same_pressures_solver_options(options):
-    model, solver, control, base = _pair(config=SolverConfig(**options), viscosity=1e-4)
+    model, solver, control, base = _pair(config=SolverConfig(ppe_density_tolerance=0.0, **options), viscosity=1e-4)
     for k, sa, bs in _run(model, solver, control, base, 2):
         if k == 2:
             _check_step(solver, sa, bs, base)

@@ -522,7 +522,7 @@ def test_ppe_cg_matches_direct_solve():
     model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize(DEVICE)
     # wall_suction=True: the solver then leaves the CG solution as it is (by default negative wall
     # pressures are clamped after the solve, which is not part of the linear system checked here)
-    cfg = SolverConfig(wall_suction=True)
+    cfg = SolverConfig(wall_suction=True, ppe_density_tolerance=0.0)
     solver = SolverISPH(model, cfg)
     s0, s1 = model.state(), model.state()
     control = model.control()

@@ -146,10 +146,10 @@ class ModelBuilder:
         mass = self.rho0 * self.dx**dim
         rho_ref = mass * lattice_kernel_sum(self.kernel, dim, self.h, self.dx)
         dev = wp.get_device(device)
-        for length in (*self.tank.size[:-1], self.tank.height):
+        for k, length in enumerate((*self.tank.size[:-1], self.tank.height)):
             n = length / self.dx
             if abs(n - round(n)) > 1e-6:
-                log.warning("tank size %g m is not a whole number of spacings (%g m): the walls stand "
+                log.log(logging.INFO if k == self.tank.dim - 1 else logging.WARNING,"tank size %g m is not a whole number of spacings (%g m): the walls stand "
                             "at the nearest lattice lines, %g m", length, self.dx,
                             math.floor(n + 1e-9) * self.dx)
         info = {"wall_layers": self.layers, "h": self.h, "lattice_density_ratio": rho_ref / self.rho0}

@@ -39,7 +39,7 @@ class JacobiPCG:
     """
 
     def __init__(self, n: int, nchunks: int, device, tolerance: float, max_iterations: int,
-                 serial: bool | None = None):
+                 serial: bool | None = None, density_tolerance: float = 0.0, dt: wp.array | None = None):
         self.n = n
         self.device = device
         # CPU: the whole solve in one single-thread launch; CUDA: one launch per pass
@@ -55,11 +55,14 @@ class JacobiPCG:
         self.sc = wp.zeros(8, dtype=f64, device=device)
         self.flags = wp.zeros(8, dtype=wp.int32, device=device)
         self.reduce = Reducer(3, nchunks, device)
-        self.set_tolerance(tolerance, max_iterations)
+        # the step's dt [s] on the device (for the density-tolerance bound)
+        self.dt = dt if dt is not None else wp.ones(1, dtype=float, device=device)
+        self.set_tolerance(tolerance, max_iterations, density_tolerance)
 
-    def set_tolerance(self, tolerance: float, max_iterations: int) -> None:
+    def set_tolerance(self, tolerance: float, max_iterations: int, density_tolerance: float = 0.0) -> None:
         sc = self.sc.numpy()
         sc[5] = tolerance * tolerance
+        sc[7] = density_tolerance
         self.sc.assign(sc)
         flags = self.flags.numpy()
         flags[2] = max_iterations
@@ -80,13 +83,13 @@ class JacobiPCG:
     def solve(self, diag, offd, count, index) -> None:
         dev = self.device
         if self.serial:
-            wp.launch(K.cg_solve_serial, dim=1, inputs=[diag, offd, count, index, self.b, self.n],
+            wp.launch(K.cg_solve_serial, dim=1, inputs=[diag, offd, count, index, self.b, self.n, self.dt],
                       outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags], device=dev)
             return
         wp.launch(K.cg_init, dim=self.n, inputs=[diag, offd, count, index, self.b, self.x],
                   outputs=[self.r, self.z, self.p, self.prod], device=dev)
         tot = self.reduce(self.prod, self.n, 3)
-        wp.launch(K.cg_init_finish, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
+        wp.launch(K.cg_init_finish, dim=1, inputs=[tot, self.dt, self.n, self.sc, self.flags], device=dev)
         cond = self.flags[3:4]
         wp.capture_while(cond, self._iteration, diag=diag, offd=offd, count=count, index=index)
         wp.launch(K.cg_finish, dim=1, inputs=[self.flags], device=dev)

@@ -119,7 +119,8 @@ class SolverISPH:
         self.load_rows = z(wp.float64, (n, LOAD_COLUMNS))
         self.load_reduce = Reducer(LOAD_COLUMNS, nchunks, dev)
         self.nchunks = nchunks
-        self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations)
+        self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations,
+                            density_tolerance=cfg.ppe_density_tolerance, dt=self.dt)
         normal = np.zeros(3, dtype=np.float32)
         if model.dim == 2:
             normal[1 if model.tank.plane == "xz" else 0] = 1.0

@@ -4,7 +4,14 @@ The matrix is stored as ``diag[i]`` and ``offd[i, k]`` aligned with the
 neighbour list ``nbr_index[i, k]``. Scalars live on the device in ``sc``
 (float64) and ``flags`` (int32) so an iteration needs no host copy:
 
-sc:    0 rz, 1 alpha, 2 beta, 3 rr, 4 bb, 5 tol^2
+sc:    0 rz, 1 alpha, 2 beta, 3 rr, 4 bb, 5 tol^2, 6 absolute rr bound, 7 density tolerance
+
+Stopping rule: rr <= max(tol^2 bb, n (eps / dt^2)^2), tol the relative
+residual tolerance and eps the density tolerance. A residual r_i leaves a
+density error of about dt^2 r_i in the step (the PPE's right-hand side is a
+density rate over dt, M p = (rho* - rho0)/(rho0 dt^2) and its divergence
+twin), so the second bound stops the solve once the rms density error it
+leaves is below eps; eps = 0 keeps the relative test alone.
 flags: 0 done, 1 iterations, 2 max iterations, 3 loop condition (1 = go on),
        4 iterations summed over solves, 5 largest iteration count, 6 failures,
        7 solves
@@ -18,6 +25,8 @@ BETA = wp.constant(2)
 RR = wp.constant(3)
 BB = wp.constant(4)
 TOL2 = wp.constant(5)
+ABS2 = wp.constant(6)
+EPS = wp.constant(7)
 
 DONE = wp.constant(0)
 ITER = wp.constant(1)
@@ -69,14 +78,23 @@ def cg_init(
     prod[i, 2] = b[i] * b[i]
 
 
+@wp.func
+def absolute_bound(sc: wp.array(dtype=wp.float64), dt: wp.array(dtype=float), n: int) -> wp.float64:
+    h = wp.float64(dt[0])
+    e = sc[EPS] / (h * h)
+    return wp.float64(n) * e * e
+
+
 @wp.kernel
-def cg_init_finish(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), flags: wp.array(dtype=wp.int32)):
+def cg_init_finish(tot: wp.array(dtype=wp.float64), dt: wp.array(dtype=float), n: int,
+                   sc: wp.array(dtype=wp.float64), flags: wp.array(dtype=wp.int32)):
     sc[RZ] = tot[0]
     sc[RR] = tot[1]
     sc[BB] = tot[2]
+    sc[ABS2] = wp.max(sc[TOL2] * tot[2], absolute_bound(sc, dt, n))
     flags[ITER] = 0
     flags[DONE] = 0
-    if tot[1] <= sc[TOL2] * tot[2] or tot[1] == wp.float64(0.0):
+    if tot[1] <= sc[ABS2] or tot[1] == wp.float64(0.0):
         flags[DONE] = 1
     flags[COND] = 1 - flags[DONE]
 
@@ -150,7 +168,7 @@ def cg_beta(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), fla
     sc[RR] = tot[1]
     it = flags[ITER] + 1
     flags[ITER] = it
-    if tot[1] <= sc[TOL2] * sc[BB]:
+    if tot[1] <= sc[ABS2]:
         flags[DONE] = 1
     elif it >= flags[MAXIT]:
         flags[DONE] = 1
@@ -187,6 +205,7 @@ def cg_solve_serial(
     nbr_index: wp.array2d(dtype=wp.int32),
     b: wp.array(dtype=wp.float64),
     n: int,
+    dt: wp.array(dtype=float),
     x: wp.array(dtype=wp.float64),
     r: wp.array(dtype=wp.float64),
     z: wp.array(dtype=wp.float64),
@@ -213,10 +232,11 @@ def cg_solve_serial(
         rz += ri * zi
         rr += ri * ri
         bb += b[i] * b[i]
-    tol2 = sc[TOL2]
+    bound = wp.max(sc[TOL2] * bb, absolute_bound(sc, dt, n))
+    sc[ABS2] = bound
     maxit = flags[MAXIT]
     it = int(0)
-    done = rr <= tol2 * bb or rr == wp.float64(0.0)
+    done = rr <= bound or rr == wp.float64(0.0)
     while not done:
         pq = wp.float64(0.0)
         for i in range(n):
@@ -241,7 +261,7 @@ def cg_solve_serial(
             beta = rz_new / rz
         rz = rz_new
         it += 1
-        if rr <= tol2 * bb:
+        if rr <= bound:
             done = True
         elif it >= maxit:
             done = True
