@@ -1,0 +1,156 @@
+"""The moving-tank built-in cases (sway-sloshing, spheric-10, pitch-3d): short, coarse checks.
+
+The validations against theory and experiment are in validation/sway_sloshing.py,
+validation/spheric10.py and validation/pitch3d.py.
+"""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warp_isph.case import Case
+from warp_isph.motion import rotation_matrix
+from warp_isph.runner import Simulation, run_case
+
+wp.config.log_level = wp.LOG_WARNING
+
+NEW_CASES = ("sway-sloshing", "spheric-10", "pitch-3d")
+RHO_G = 998.0 * 9.81            # spheric-10's water
+EARTH = ("fx_earth", "fy_earth", "fz_earth", "mx_earth", "my_earth", "mz_earth")
+TANK = ("fx", "fy", "fz", "mx", "my", "mz")
+
+
+def read_csv(path):
+    lines = [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
+    names = lines[0].split(",")
+    data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+    return {n: data[:, k] for k, n in enumerate(names)}
+
+
+def still(case_name, overrides=()):
+    """The case without its motion (still water)."""
+    d = Case.load(case_name, list(overrides)).to_dict()
+    d["motion"] = {}
+    return Case.from_dict(d, f"{case_name} (still)")
+
+
+@pytest.mark.parametrize("name", NEW_CASES)
+def test_builtin_case_loads_and_validates(name):
+    case = Case.load(name)
+    assert case.name == name
+    src = case.motion()
+    assert src is not None
+    s0 = src.sample(0.0)
+    # every case starts the tank from rest (the liquid starts at rest in the tank frame)
+    assert np.allclose(s0.vel, 0.0) and np.allclose(s0.pose, 0.0)
+    dof = {"sway-sloshing": "sway", "spheric-10": "roll", "pitch-3d": "pitch"}[name]
+    assert src.active_dofs() == (dof,)
+    src.check_tank(case.tank())
+    n = case.data["numerics"]
+    f = case.data["fluid"]
+    assert f["fill_height"] / n["spacing"] >= 10
+    # the solver configuration and the probes build
+    case.solver_config()
+    names = [p["name"] for p in case.data["output"]["probes"]] + \
+            [p["name"] for p in case.data["output"]["pressure_probes"]]
+    assert {"left", "right"} <= set(names)
+
+
+def test_case_geometry_matches_the_references():
+    sway = Case.load("sway-sloshing").data
+    assert sway["tank"]["size"] == [0.57, 0.3] and sway["tank"]["plane"] == "yz"
+    assert sway["fluid"]["fill_height"] == 0.15
+    w1 = math.sqrt(9.81 * math.pi / 0.57 * math.tanh(math.pi / 0.57 * 0.15))
+    assert 2 * math.pi / sway["motion"]["period"] / w1 == pytest.approx(0.583, rel=1e-6)
+    assert sway["motion"]["amplitude"] == 0.005
+    assert [p["position"][0] for p in sway["output"]["probes"]] == pytest.approx([-0.285 + 0.05 * 0.57, 0.285 - 0.05 * 0.57])
+    sph = Case.load("spheric-10").data
+    assert sph["tank"]["size"] == [0.9, 0.508] and sph["fluid"]["fill_height"] == 0.093
+    assert math.degrees(sph["motion"]["amplitude"]) == pytest.approx(4.0, rel=1e-6)
+    assert sph["motion"]["period"] == 1.63 and sph["motion"]["ramp_periods"] == 1.0
+    assert sph["output"]["pressure_probes"][0]["position"] == [0.0, -0.45, 0.093]
+    p3 = Case.load("pitch-3d").data
+    assert p3["tank"]["size"] == [0.92, 0.46, 0.62] and p3["fluid"]["fill_height"] == pytest.approx(0.75 * 0.62)
+    assert 2 * math.pi / p3["motion"]["period"] == pytest.approx(2.0, rel=1e-7)
+    pp = {p["name"]: p["position"] for p in p3["output"]["pressure_probes"]}
+    assert pp == {"P2": [0.46, 0.0, 0.17], "P8": [-0.46, 0.0, 0.45]}
+    # the 3D lattice fits the tank exactly (30 x 15 cells)
+    m = Case.load("pitch-3d").model("cpu")
+    assert m.n_fluid == 30 * 15 * 15
+
+
+def _earth_equals_rotated(loads, motion):
+    for k, t in enumerate(loads["time"]):
+        rot = motion.sample(float(t)).rotation
+        f, m = np.array([loads[c][k] for c in TANK[:3]]), np.array([loads[c][k] for c in TANK[3:]])
+        fe, me = np.array([loads[c][k] for c in EARTH[:3]]), np.array([loads[c][k] for c in EARTH[3:]])
+        scale = max(1.0, float(np.abs(f).max()), float(np.abs(m).max()))
+        assert np.abs(fe - rot @ f).max() <= 1e-7 * scale
+        assert np.abs(me - rot @ m).max() <= 1e-7 * scale
+
+
+def test_sway_case_short_run_earth_columns(tmp_path):
+    """The first 0.2 s of sway-sloshing at 15 mm (10 particles across the depth) through
+    run_case: it completes, and the _earth columns are the tank columns turned by R
+    (R = I for a pure sway: the two sets must be equal)."""
+    case = Case.load("sway-sloshing", ["numerics.spacing=0.015", "numerics.end_time=0.2", "output.report=false"])
+    summary = run_case(case, tmp_path, progress=False)
+    assert summary["status"] == "completed"
+    loads = read_csv(tmp_path / "loads.csv")
+    assert len(loads["time"]) == 21
+    for a, b in zip(TANK, EARTH):
+        assert np.allclose(loads[a], loads[b], rtol=0, atol=1e-9 * max(1.0, np.abs(loads[a]).max()))
+    _earth_equals_rotated(loads, case.motion())
+    # the liquid's weight is on the floor: fz = -M g (per metre) to a few per cent
+    weight = summary["liquid_mass_kg"] * 9.81
+    assert loads["fz"][-1] == pytest.approx(-weight, rel=0.05)
+    probes = read_csv(tmp_path / "probes.csv")
+    assert np.all(np.isfinite(probes["left"])) and np.all(np.isfinite(probes["right"]))
+
+
+def test_roll_case_short_run_earth_columns_rotated(tmp_path):
+    """The rotation is not the identity for a roll: spheric-10 without its ramp at 9.28 mm
+    for 0.25 s (roll up to 3.3 deg); fy_earth, fz_earth, my_earth, mz_earth are R (fy, fz) etc."""
+    case = Case.load("spheric-10", ["numerics.spacing=0.009278", "numerics.end_time=0.25", "motion.ramp_periods=0",
+                                    "output.interval=0.05", "output.report=false"])
+    assert run_case(case, tmp_path, progress=False)["status"] == "completed"
+    loads = read_csv(tmp_path / "loads.csv")
+    motion = case.motion()
+    assert math.degrees(motion.sample(float(loads["time"][-1])).pose[3]) > 3.0
+    _earth_equals_rotated(loads, motion)
+    assert abs(loads["fy_earth"][-1] - loads["fy"][-1]) > 1.0      # the check is not vacuous (N/m)
+
+
+def test_spheric10_pressure_probe_on_still_water():
+    """The spheric-10 probe (left wall surface, z = 0.093 m = the still-water level) on
+    still water at 9.28 mm (10 layers), after 0.1 s.
+
+    Hydrostatics gives 0 there. The probe is the Shepard average of the fluid particles
+    within 2h of the point, and on still water at the free surface those all lie below
+    it, between dx/2 (the top layer) and 2h deep; its reading is rho g times their
+    kernel-weighted mean depth, a positive bias between rho g dx/2 and rho g h
+    (h = 1.7 dx: 45 and 154 Pa here; measured about rho g dx, 90 Pa, at 6.2 mm 60 Pa:
+    1.6 % of the smallest mean impact peak, 3.7 kPa). Tolerance: that band. The same probe moved to mid-depth (z = 0.0465 m, a full vertical
+    support, the wall cutting it only horizontally) must read rho g (0.093 - z) within
+    3 % (the hydrostatic accuracy of the solver at this resolution); and moving the
+    surface probe half a spacing into the liquid (y + dx/2) changes its reading by
+    under rho g dx / 4 (the horizontal position does not matter on still water).
+    """
+    dx = 0.009278                  # 0.9 m / 97 (the lattice fills the tank length), 10 layers
+    h = 1.7 * dx
+    over = [f"numerics.spacing={dx}", "numerics.end_time=0.1"]
+    d = still("spheric-10", over).to_dict()
+    d["output"]["pressure_probes"] = [
+        {"name": "p_left", "position": [0.0, -0.45, 0.093]},
+        {"name": "p_inside", "position": [0.0, -0.45 + 0.5 * dx, 0.093]},
+        {"name": "p_mid", "position": [0.0, -0.45, 0.0465]},
+    ]
+    sim = Simulation(Case.from_dict(d, "spheric-10 (still, probes)"), "cpu")
+    sim.advance(0.1)
+    sim.check()
+    v = sim.probes.evaluate(sim.state)
+    assert 0.5 * RHO_G * dx <= v["p_left"] <= RHO_G * h
+    assert abs(v["p_inside"] - v["p_left"]) <= 0.25 * RHO_G * dx
+    assert v["p_mid"] == pytest.approx(RHO_G * (0.093 - 0.0465), rel=0.03)

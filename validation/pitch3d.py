@@ -1,0 +1,134 @@
+"""Pitch-driven 3D sloshing against Akyildiz & Unal (2006) (REFERENCE_DATA.md section 6).
+
+Built-in case ``pitch-3d``: tank 0.92 x 0.46 x 0.62 m, 75 % fill, pitch
+4 deg sin(2 t) about the bottom centre, 10 s. Pressure probes P2 (right wall,
+0.17 m above the floor) and P8 (left wall, 0.45 m above the floor), at
+mid-breadth on the wall surfaces, against the digitised experimental records
+(validation/ref/akyildiz_unal2006_p2.csv, _p8.csv).
+
+Figures: the SPH record interpolated to the experiment's sample times; RMS of
+the difference [kPa] for P2 and P8, each relative to the mean level of the
+experimental P2 record (3.227 kPa). Target: both within 10 %. Also reported:
+the mean difference (bias), the RMS after removing it, the correlation
+coefficient and the ratio of the fluctuation amplitudes, and the hydrostatic
+values rho g (d - z) of the nominal fill: the experimental P2 record's mean
+lies 0.33 kPa (10.3 % of its mean) above rho g (0.465 - 0.17) = 2.894 kPa, so
+a bias of that size is in the data, not in the solver.
+
+    python validation/pitch3d.py [--spacing DX] [--reuse]
+
+Writes validation/results/pitch3d.json and pitch3d.png; the run goes to
+runs/validation/pitch-3d*/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _runs  # noqa: E402
+
+log = logging.getLogger("validation.pitch3d")
+
+TARGET = 0.10
+FILL, RHO, G = 0.465, 1000.0, 9.81
+PROBES = {"P2": 0.17, "P8": 0.45}
+
+
+def compare(t_sph, p_sph, t_exp, p_exp, p2_mean: float) -> dict:
+    sph = np.interp(t_exp, t_sph, p_sph)
+    d = sph - p_exp
+    rms = float(np.sqrt(np.mean(d**2)))
+    bias = float(np.mean(d))
+    rms_unbiased = float(np.sqrt(np.mean((d - bias) ** 2)))
+    fe, fs = p_exp - p_exp.mean(), sph - sph.mean()
+    return {"rms_diff_kPa": rms, "rms_diff_rel_P2_mean": rms / p2_mean,
+            "bias_kPa": bias, "rms_diff_without_bias_kPa": rms_unbiased,
+            "rms_diff_without_bias_rel_P2_mean": rms_unbiased / p2_mean,
+            "correlation": float(np.dot(fe, fs) / np.sqrt(np.dot(fe, fe) * np.dot(fs, fs))),
+            "fluctuation_std_ratio_sph_over_exp": float(fs.std() / fe.std()),
+            "sph_mean_kPa": float(sph.mean()), "exp_mean_kPa": float(p_exp.mean()),
+            "sph_min_max_kPa": [float(sph.min()), float(sph.max())],
+            "exp_min_max_kPa": [float(p_exp.min()), float(p_exp.max())],
+            "pass": bool(rms / p2_mean <= TARGET)}
+
+
+def figure(t, rec: dict, ref: dict, res: dict, spacing: float, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
+    for a, name in zip(ax, PROBES):
+        r = res[name]
+        a.plot(t, rec[name] / 1000.0, "r-", lw=1.0, label=f"warp_isph, dx = {1000 * spacing:.1f} mm")
+        a.plot(ref[name]["t_s"], ref[name]["p_kPa"], "ko", ms=4, label="Akyildiz & Unal 2006 (digitised)")
+        a.axhline(RHO * G * (FILL - PROBES[name]) / 1000.0, color="0.5", ls=":", lw=1,
+                  label="rho g (0.465 m - z), nominal fill")
+        a.set(ylabel="p [kPa]", title=f"{name} ({'right' if name == 'P2' else 'left'} wall, z = {PROBES[name]} m): "
+              f"RMS diff {r['rms_diff_kPa']:.3f} kPa = {100 * r['rms_diff_rel_P2_mean']:.1f} % of the P2 mean "
+              f"(target {100 * TARGET:g} %); bias {r['bias_kPa']:+.3f} kPa")
+        a.legend(fontsize=8, loc="upper right")
+        a.grid(alpha=0.3)
+    ax[1].set_xlabel("t [s]")
+    fig.suptitle("Pitch 4 deg sin(2 t), 0.92 x 0.46 x 0.62 m tank, 75 % fill")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--spacing", type=float, default=None, help="particle spacing [m] (default: the case's)")
+    p.add_argument("--reuse", action="store_true")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    _runs.quiet_warp()
+    t0 = time.perf_counter()
+    over = [] if args.spacing is None else [f"numerics.spacing={args.spacing}"]
+    name = "pitch-3d" if args.spacing is None else f"pitch-3d-{args.spacing:g}"
+    out, summ, wall = _runs.run("pitch-3d", over, name, args.reuse)
+    pr = _runs.read_csv(out / "probes.csv")
+    ref = {n: _runs.read_ref(_runs.REF / f"akyildiz_unal2006_{n.lower()}.csv") for n in PROBES}
+    p2_mean = float(ref["P2"]["p_kPa"].mean())
+    res = {n: compare(pr["time"], pr[n] / 1000.0, ref[n]["t_s"], ref[n]["p_kPa"], p2_mean) for n in PROBES}
+    still = _runs.still_water_probes("pitch-3d", over)
+    for n in PROBES:
+        r = res[n]
+        log.info("%s: RMS diff %.3f kPa = %.1f %% of the P2 mean; bias %+.3f kPa; without bias %.1f %%; corr %.3f",
+                 n, r["rms_diff_kPa"], 100 * r["rms_diff_rel_P2_mean"], r["bias_kPa"],
+                 100 * r["rms_diff_without_bias_rel_P2_mean"], r["correlation"])
+        r["hydrostatic_nominal_kPa"] = RHO * G * (FILL - PROBES[n]) / 1000.0
+        r["sph_still_water_kPa"] = still[n] / 1000.0
+    result = {
+        "case": "pitch-3d", "reference": "Akyildiz & Unal 2006, digitised (REFERENCE_DATA.md section 6)",
+        "code": summ.get("code"), "spacing_m": summ["spacing_m"], "fluid_particles": summ["fluid_particles"],
+        "wall_particles": summ["wall_particles"], "steps": summ["steps"], "wall_time_s": wall,
+        "run_folder": str(out.relative_to(_runs.ROOT)),
+        "P2_exp_mean_kPa": p2_mean, "target_rel_P2_mean": TARGET,
+        "lattice_fill_m": None, **res,
+        "data_note": "the experimental P2 mean is 0.333 kPa above rho g (0.465 - 0.17) and P8's minimum "
+                     "0.09 kPa above rho g (0.465 - 0.45): offsets of the record, not of the solver",
+    }
+    from warp_isph.case import Case
+
+    dx = Case.load("pitch-3d", over).data["numerics"]["spacing"]
+    # the builder keeps the lattice layers whose centres (k + 1/2) dx lie below the fill height
+    result["lattice_fill_m"] = float(np.ceil(FILL / dx - 0.5 - 1e-12) * dx)
+    result["passed"] = bool(all(res[n]["pass"] for n in PROBES))
+    result["script_wall_time_s"] = time.perf_counter() - t0
+    path = _runs.write_json("pitch3d", result)
+    figure(pr["time"], pr, ref, res, summ["spacing_m"], _runs.RESULTS / "pitch3d.png")
+    log.info("wrote %s; passed = %s", path, result["passed"])
+    return 0 if result["passed"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,232 @@
+"""SPHERIC benchmark Test 10, water, lateral impact (REFERENCE_DATA.md section 5).
+
+Built-in case ``spheric-10``: a 0.9 m x 0.508 m y-z section, fill 0.093 m,
+roll 4 deg at T = 1.630 s about the bottom centre, a sine with a one-period
+ramp. The pressure probe ``p_left`` (left wall, z = 0.093 m) is recorded after
+every time step (the case's 1 ms output frames are replaced here by 10 ms
+frames plus this per-step record, which is what resolves the peaks).
+
+Impact peaks: the record's maximum in each forcing period after the ramp,
+[k T, (k + 1) T) for k = 1..4 (no tuning to the expected times: the windows
+are the motion's periods); a window whose maximum is under 1 kPa (about three
+times the quasi-static swing rho g (L/2) sin 4 deg = 0.31 kPa) holds no impact.
+Targets per peak: the value inside the experimental band mean +- 2 std
+(validation/ref/spheric10_peaks.csv, about 100 repetitions) and the time
+within 0.05 s of 2.37, 4.07, 5.67, 7.30 s.
+
+    python validation/spheric10.py [--spacing DX] [--reuse] [--set KEY=VALUE ...]
+
+Writes validation/results/spheric10.json and spheric10.png; the per-step
+record goes to runs/validation/spheric-10*/pressure_steps.csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _runs  # noqa: E402
+
+log = logging.getLogger("validation.spheric10")
+
+PERIOD = 1.630
+N_PEAKS = 4
+IMPACT_MIN_PA = 1000.0
+TIME_TOL = 0.05
+PROBE = "p_left"
+
+
+def simulate(overrides: list[str], out: Path, reuse: bool) -> tuple[dict, float, dict]:
+    """Run the case through :class:`warp_isph.runner.Simulation`, recording the pressure
+    probe after every step; returns (columns, wall time, info)."""
+    import warp as wp
+
+    from warp_isph.case import Case
+    from warp_isph.errors import SimulationError
+    from warp_isph.probes import PressureProbe, ProbeSet
+    from warp_isph.runner import Simulation
+
+    case = Case.load("spheric-10", overrides)
+    rec = out / "pressure_steps.csv"
+    meta = out / "validation_run.json"
+    if reuse and rec.is_file() and meta.is_file():
+        info = json.loads(meta.read_text())
+        if info.get("case") == case.to_dict():
+            log.info("reusing %s", rec)
+            return _runs.read_csv(rec), info["wall_time_s"], info
+    out.mkdir(parents=True, exist_ok=True)
+    sim = Simulation(case, "cpu")
+    pos = next(p["position"] for p in case.data["output"]["pressure_probes"] if p["name"] == PROBE)
+    probe = ProbeSet(sim.solver, pressures=[PressureProbe(PROBE, tuple(pos))])
+    waves = ProbeSet(sim.solver, waves=sim.probes.waves)
+    end = case.data["numerics"]["end_time"]
+    rows = []
+    next_wave, next_check = 0.0, 0.0
+    wave_rows = []
+    failure = None
+    wall0 = time.perf_counter()
+    try:
+        while True:
+            p = probe.evaluate(sim.state)[PROBE]
+            roll = float(sim.motion.sample(sim.time).pose[3])
+            rows.append((sim.time, p, roll))
+            if sim.time >= next_wave - 1e-12:
+                w = waves.evaluate(sim.state)
+                wave_rows.append((sim.time, *[w[pr.name] for pr in sim.probes.waves]))
+                next_wave += 0.01
+            if sim.time >= next_check - 1e-12:
+                sim.check()
+                next_check += 0.1
+            if sim.time >= end - 1e-12:
+                break
+            dt = min(sim.stable_dt(), end - sim.time)
+            sim.step(dt)
+    except SimulationError as exc:          # keep the record up to the failure
+        failure = str(exc)
+        log.info("the run failed: %s", exc)
+        rows = [r for r in rows if r[0] <= sim.time - 0.1]   # drop the blow-up itself (the last 0.1 s)
+    wall = time.perf_counter() - wall0
+    arr = np.array(rows)
+    with open(rec, "w") as fh:
+        fh.write(f"# spheric-10 pressure probe {PROBE} at {pos} (tank frame) after every step; roll [rad]\n")
+        fh.write("time,p_left,roll\n")
+        for r in arr:
+            fh.write(f"{r[0]:.7f},{r[1]:.6g},{r[2]:.7g}\n")
+    with open(out / "waves.csv", "w") as fh:
+        fh.write("# wave probes every 10 ms [m above the still-water level]\n")
+        fh.write("time," + ",".join(pr.name for pr in sim.probes.waves) + "\n")
+        for r in wave_rows:
+            fh.write(",".join(f"{v:.7g}" for v in r) + "\n")
+    st = sim.solver.stats()
+    info = {"case": case.to_dict(), "completed": failure is None, "failure": failure,
+            "failed_at_s": sim.time if failure else None, "wall_time_s": wall, "steps": sim.steps,
+            "wall_crossings": st.get("wall_crossings"),
+            "fluid_particles": sim.model.n_fluid, "wall_particles": sim.model.n_wall,
+            "spacing_m": sim.model.spacing, "cg_iterations_mean": st["iterations_mean"],
+            "warp": wp.config.version}
+    meta.write_text(json.dumps(info, indent=1))
+    return _runs.read_csv(rec), wall, info
+
+
+def find_peaks(t: np.ndarray, p: np.ndarray, period: float, n: int = N_PEAKS) -> list[dict]:
+    """Maximum of p in each forcing period [k T, (k + 1) T), k = 1..n."""
+    out = []
+    for k in range(1, n + 1):
+        sel = (t >= k * period) & (t < (k + 1) * period)
+        if not np.any(sel):
+            out.append({"window_s": [k * period, (k + 1) * period], "time_s": None, "value_Pa": None,
+                        "impact": False})
+            continue
+        j = int(np.argmax(np.where(sel, p, -np.inf)))
+        out.append({"window_s": [k * period, (k + 1) * period], "time_s": float(t[j]), "value_Pa": float(p[j]),
+                    "impact": bool(p[j] >= IMPACT_MIN_PA)})
+    return out
+
+
+def compare(peaks: list[dict]) -> list[dict]:
+    ref = _runs.read_ref(_runs.REF / "spheric10_peaks.csv")
+    rows = []
+    for k, pk in enumerate(peaks):
+        mean, std = 100.0 * ref["mean_mbar"][k], 100.0 * ref["std_mbar"][k]
+        lo, hi = mean - 2.0 * std, mean + 2.0 * std
+        t_exp = float(ref["record_time_s"][k])
+        v, tt = pk["value_Pa"], pk["time_s"]
+        rows.append({
+            "peak": k + 1, "sph_Pa": v, "sph_time_s": tt, "impact_detected": pk["impact"],
+            "exp_mean_Pa": mean, "exp_std_Pa": std, "band_Pa": [lo, hi],
+            "exp_time_s": t_exp, "time_error_s": (tt - t_exp) if tt is not None else None,
+            "sph_over_exp_mean": (v / mean) if v is not None else None,
+            "value_pass": bool(pk["impact"] and lo <= v <= hi),
+            "time_pass": bool(pk["impact"] and abs(tt - t_exp) <= TIME_TOL),
+        })
+    return rows
+
+
+def figure(rec: dict, table: list[dict], spacing: float, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(12, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    t, p = rec["time"], rec["p_left"]
+    ax[0].plot(t, p / 1000.0, "r-", lw=0.7, label=f"warp_isph p_left (every step), dx = {1000 * spacing:g} mm")
+    for r in table:
+        lo, hi = r["band_Pa"]
+        ax[0].fill_between([r["exp_time_s"] - TIME_TOL, r["exp_time_s"] + TIME_TOL], lo / 1000, hi / 1000,
+                           color="0.8", zorder=0, label="experiment: mean +- 2 std, time +- 0.05 s"
+                           if r["peak"] == 1 else None)
+        ax[0].plot(r["exp_time_s"], r["exp_mean_Pa"] / 1000, "ks", ms=5, label="experiment mean" if r["peak"] == 1 else None)
+        if r["sph_time_s"] is not None:
+            ax[0].plot(r["sph_time_s"], r["sph_Pa"] / 1000, "bo", mfc="none", ms=7,
+                       label="warp_isph peak per period" if r["peak"] == 1 else None)
+    ax[0].set(ylabel="p [kPa]", title="SPHERIC Test 10, water, lateral impact: left-wall pressure at z = 0.093 m")
+    ax[0].legend(fontsize=8, loc="upper left")
+    ax[0].grid(alpha=0.3)
+    ax[1].plot(t, np.degrees(rec["roll"]), "k-", lw=0.8)
+    ax[1].set(xlabel="t [s]", ylabel="roll [deg]")
+    ax[1].grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--spacing", type=float, default=None, help="particle spacing [m] (default: the case's)")
+    p.add_argument("--end", type=float, default=8.0, help="end time [s] (default 8)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--reuse", action="store_true")
+    p.add_argument("--out-name", default=None, help="folder name under runs/validation and result name suffix")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    _runs.quiet_warp()
+    over = [f"numerics.end_time={args.end}", "output.interval=0.01", *args.overrides]
+    if args.spacing is not None:
+        over.insert(0, f"numerics.spacing={args.spacing}")
+    name = args.out_name or ("spheric-10" if args.spacing is None else f"spheric-10-{args.spacing:g}")
+    t0 = time.perf_counter()
+    rec, wall, info = simulate(over, _runs.RUNS / name, args.reuse)
+    peaks = find_peaks(rec["time"], rec["p_left"], PERIOD)
+    table = compare(peaks)
+    for r in table:
+        log.info("peak %d: %s Pa at %s s (band %.0f-%.0f Pa, t_exp %.2f s)", r["peak"], r["sph_Pa"], r["sph_time_s"],
+                 *r["band_Pa"], r["exp_time_s"])
+    t = rec["time"]
+    still = rec["p_left"][t <= 0.2]
+    result = {
+        "case": "spheric-10", "overrides": over,
+        "reference": "SPHERIC Test 10 water lateral impact, Souto-Iglesias et al. 2015 (REFERENCE_DATA.md section 5)",
+        "code": _runs.code_state(),
+        "status": "completed" if info["completed"] else "failed", "failure": info.get("failure"),
+        "failed_at_s": info.get("failed_at_s"), "wall_crossings": info.get("wall_crossings"),
+        "spacing_m": info["spacing_m"], "fluid_particles": info["fluid_particles"], "steps": info["steps"],
+        "wall_time_s": wall, "cg_iterations_mean": info.get("cg_iterations_mean"),
+        "peak_definition": f"max of the per-step record in [k T, (k+1) T), k = 1..4, T = {PERIOD} s; "
+                           f"impact if >= {IMPACT_MIN_PA:g} Pa",
+        "time_tolerance_s": TIME_TOL,
+        "peaks": table,
+        "probe_at_rest_Pa": float(np.mean(still)) if len(still) else None,
+        "min_pressure_Pa": float(np.min(rec["p_left"])),
+        "peaks_in_band": int(sum(r["value_pass"] for r in table)),
+        "peak_times_within_tolerance": int(sum(r["time_pass"] for r in table)),
+    }
+    result["passed"] = bool(info["completed"] and all(r["value_pass"] and r["time_pass"] for r in table))
+    result["script_wall_time_s"] = time.perf_counter() - t0
+    suffix = "" if args.out_name is None else f"_{args.out_name}"
+    path = _runs.write_json(f"spheric10{suffix}", result)
+    figure(rec, table, info["spacing_m"], _runs.RESULTS / f"spheric10{suffix}.png")
+    log.info("wrote %s; passed = %s", path, result["passed"])
+    return 0 if result["passed"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,345 @@
+"""Forced sway against Faltinsen's (1978) linear solution (REFERENCE_DATA.md section 2).
+
+Tank L = 0.57 m, depth h = 0.15 m, sway X(t) = A sin(sigma t), A = 5 mm
+(built-in case ``sway-sloshing``, a y-z section: the tank frame's y is
+Faltinsen's x, left wall at y = -L/2).
+
+1. sigma = 0.583 omega_1 from rest, 8 s: the elevation at the left wave probe
+   against the 200-mode linear series
+       eta(x, t) = sum_i (4 L sigma_i^2 / (g i^2 pi^2)) A sigma / (sigma_i^2 - sigma^2)
+                   [sigma_i sin(sigma_i t) - sigma sin(sigma t)] cos(k_i (x + L/2)),
+   computed here (and checked against the tabulated wall values of
+   validation/ref/faltinsen1978_sway_eta.csv) at the probe's position (5 % of
+   L from the wall; the series at the wall itself is reported too). Targets:
+   RMS(SPH - series) / RMS(series) < 15 % over 0-8 s; phase: the lag of the
+   cross-correlation maximum within +-0.05 s (this script's criterion: under
+   3 % of the forcing period, 5 % of T1).
+2. sigma = 0.5 omega_1, the same A (small: the wave is ~1.5 mm), ramped in
+   over 2 forcing periods and run to 12.5 s: the horizontal force amplitude
+   at the forcing frequency (least-squares fit of sin/cos at sigma plus the
+   free first and third modes, over the 4 periods after the ramp) against
+   the steady formula F = m_l sigma^2 A [1 + sum 8 tanh(k_i h) / (pi^3 i^3 h / L)
+   sigma^2 / (sigma_i^2 - sigma^2)] (4.802 N/m). Target: within 5 %.
+
+Start from rest: the solver's liquid starts at rest relative to the tank, so
+the case gives the tank its initial velocity A sigma over a 17.8 ms C2 ramp
+instead of Faltinsen's jump (see the case file). The linear response to the
+motion actually prescribed (modal equations a_i'' + sigma_i^2 a_i = C_i X''(t),
+integrated exactly) is computed as well and its difference from the series
+reported: it is the part of the error that is the start, not the solver.
+
+Force sign: warp_isph reports the force of the liquid on the tank; for a
+rigid liquid that is -m_l X'' = m_l sigma^2 A sin(sigma t), the formula's sign.
+
+    python validation/sway_sloshing.py [--reuse] [--spacing DX]
+
+Writes validation/results/sway_sloshing.json and sway_sloshing.png; the runs
+go to runs/validation/ (``--reuse`` re-reads completed runs found there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _runs  # noqa: E402
+
+log = logging.getLogger("validation.sway_sloshing")
+
+G, RHO = 9.81, 1000.0
+L, DEPTH, AMP = 0.57, 0.15, 0.005
+N_MODES = 200
+PROBE_Y = -0.2565                   # the case's left probe, 0.05 L from the wall
+RATIO_1, RATIO_2 = 0.583, 0.5
+T_END_1 = 8.0
+RAMP_PERIODS_2, FIT_PERIODS_2 = 2, 4
+RMS_TARGET, LAG_TARGET, FORCE_TARGET = 0.15, 0.05, 0.05
+
+I_MODES = 2 * np.arange(N_MODES) + 1
+K_MODES = I_MODES * math.pi / L
+SIGMA_MODES = np.sqrt(G * K_MODES * np.tanh(K_MODES * DEPTH))
+OMEGA_1 = float(SIGMA_MODES[0])
+C_MODES = 4.0 * L * SIGMA_MODES**2 / (G * I_MODES**2 * math.pi**2)     # eta_i'' + s_i^2 eta_i = C_i X''
+M_LIQUID = RHO * L * DEPTH
+
+
+def series_eta(t, sigma, x_from_wall: float = 0.0, amp: float = AMP) -> np.ndarray:
+    """Faltinsen's linear series [m] at distance x_from_wall from the left wall (x + L/2)."""
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))[:, None]
+    s = SIGMA_MODES
+    coef = C_MODES * amp * sigma / (s**2 - sigma**2) * np.cos(K_MODES * x_from_wall)
+    return (coef * (s * np.sin(s * t) - sigma * np.sin(sigma * t))).sum(axis=1)
+
+
+def steady_force_ratio(sigma: float) -> float:
+    """F / (m_l sigma^2 A) of the steady linear solution."""
+    s = SIGMA_MODES
+    return float(1.0 + np.sum(8.0 * np.tanh(K_MODES * DEPTH) / (math.pi**3 * I_MODES**3 * DEPTH / L)
+                              * sigma**2 / (s**2 - sigma**2)))
+
+
+def linear_response(motion, t_end: float, x_from_wall: float, dt: float = 2.0e-4):
+    """Linear modal response to the prescribed motion (any start): returns t, eta(x_from_wall), force.
+
+    Modes a_i'' + sigma_i^2 a_i = C_i X''(t) from a_i = a_i' = 0 (the liquid at rest
+    with the tank at rest), X'' piecewise linear between samples, integrated exactly
+    (Duhamel); eta = sum a_i cos(k_i x'), force of the liquid on the tank
+    F = -m_l X'' + sum (2 rho L^2 / (pi^2 i^2)) a_i'' (per unit breadth).
+    """
+    t = np.arange(0.0, t_end + 0.5 * dt, dt)
+    acc = np.array([motion.sample(float(tt)).acc[1] for tt in t])          # sway acceleration, earth y
+    s, c = SIGMA_MODES, C_MODES
+    cs, sn = np.cos(s * dt), np.sin(s * dt)
+    a, v = np.zeros_like(s), np.zeros_like(s)
+    modes = np.zeros((len(t), len(s)))
+    for n in range(1, len(t)):          # exact propagation of (a, a') for a forcing linear in time
+        f0, f1 = c * acc[n - 1], c * acc[n]
+        pv = (f1 - f0) / dt / s**2      # particular solution (f0 + slope tau) / s^2 and its slope
+        ha, hv = a - f0 / s**2, v - pv
+        a = f1 / s**2 + ha * cs + hv / s * sn
+        v = pv - ha * s * sn + hv * cs
+        modes[n] = a
+    eta = modes @ np.cos(K_MODES * x_from_wall)
+    weights = 2.0 * RHO * L**2 / (math.pi**2 * I_MODES**2)
+    force = -M_LIQUID * acc + (c[None, :] * acc[:, None] - s[None, :]**2 * modes) @ weights
+    return t, eta, force
+
+
+def xcorr_lag(t, a, b, max_lag: float = 0.3) -> float:
+    """Lag [s] (b later than a: positive) that maximises the correlation of b(t) with a(t - lag)."""
+    dt = t[1] - t[0]
+    n = int(round(max_lag / dt))
+    lags = np.arange(-n, n + 1)
+    c = np.array([np.dot(a[max(0, -k): len(a) - max(0, k)], b[max(0, k): len(b) - max(0, -k)]) for k in lags])
+    j = int(np.argmax(c))
+    frac = 0.0
+    if 0 < j < len(c) - 1:
+        den = c[j - 1] - 2.0 * c[j] + c[j + 1]
+        frac = 0.5 * (c[j - 1] - c[j + 1]) / den if den != 0.0 else 0.0
+    return float((lags[j] + frac) * dt)
+
+
+def fit_forced_amplitude(t, f, sigma: float, omega_free: list[float]) -> dict:
+    """Least squares f ~ c + a sin(sigma t) + b cos(sigma t) + free modes; the free first
+    mode's frequency is scanned (+-10 %) for the best fit."""
+    best = None
+    for scale in np.linspace(0.9, 1.1, 81):
+        cols = [np.ones_like(t), np.sin(sigma * t), np.cos(sigma * t)]
+        for k, w in enumerate(omega_free):
+            w = w * scale if k == 0 else w
+            cols += [np.sin(w * t), np.cos(w * t)]
+        a = np.stack(cols, axis=1)
+        coef, *_ = np.linalg.lstsq(a, f, rcond=None)
+        res = float(np.sqrt(np.mean((a @ coef - f) ** 2)))
+        if best is None or res < best["residual_rms"]:
+            best = {"residual_rms": res, "coef": coef, "omega_1_scale": float(scale)}
+    c = best["coef"]
+    return {"amplitude": float(math.hypot(c[1], c[2])), "in_phase": float(c[1]), "quadrature": float(c[2]),
+            "phase_deg": float(math.degrees(math.atan2(c[2], c[1]))), "offset": float(c[0]),
+            "free_mode_1_amplitude": float(math.hypot(c[3], c[4])),
+            "free_mode_1_frequency_rad_s": float(omega_free[0] * best["omega_1_scale"]),
+            "residual_rms": best["residual_rms"]}
+
+
+def check_reference() -> dict:
+    ref_eta = _runs.read_ref(_runs.REF / "faltinsen1978_sway_eta.csv")
+    ref_f = _runs.read_ref(_runs.REF / "faltinsen1978_sway_force.csv")
+    eta = 1000.0 * series_eta(ref_eta["t_s"], RATIO_1 * OMEGA_1)
+    ratio = np.array([steady_force_ratio(r * OMEGA_1) for r in ref_f["sigma_over_omega1"]])
+    amp = M_LIQUID * (ref_f["sigma_over_omega1"] * OMEGA_1) ** 2 * AMP * ratio
+    return {"omega_1_rad_s": OMEGA_1, "T1_s": 2.0 * math.pi / OMEGA_1,
+            "eta_max_abs_diff_mm": float(np.max(np.abs(eta - ref_eta["eta_mm"]))),
+            "force_ratio_max_abs_diff": float(np.max(np.abs(ratio - ref_f["force_ratio"]))),
+            "force_amplitude_max_abs_diff_N_per_m": float(np.max(np.abs(amp - ref_f["amplitude_N_per_m"]))),
+            "agrees_with_table": bool(np.max(np.abs(eta - ref_eta["eta_mm"])) < 1.5e-3
+                                      and np.max(np.abs(ratio - ref_f["force_ratio"])) < 1e-5)}
+
+
+def elevation_part(spacing: float, reuse: bool) -> dict:
+    from warp_isph.case import Case
+
+    over = [f"numerics.spacing={spacing}", f"numerics.end_time={T_END_1}"]
+    out, summ, wall = _runs.run("sway-sloshing", over, "sway-sloshing" if spacing == 0.005 else
+                                f"sway-sloshing-{spacing:g}", reuse)
+    pr = _runs.read_csv(out / "probes.csv")
+    t, eta_sph = pr["time"], pr["left"]
+    # the probe's still-water reading (once the densities are the summation densities); see the note
+    offset = float(_runs.still_water_probes("sway-sloshing", over)["left"])
+    offset_t0 = float(eta_sph[0])
+    mean_level = 0.5 * (pr["left"] + pr["right"]) - offset
+    eta_sph = eta_sph - offset
+    sigma = RATIO_1 * OMEGA_1
+    x_probe = PROBE_Y + 0.5 * L
+    eta_series = series_eta(t, sigma, x_probe)
+    eta_wall = series_eta(t, sigma, 0.0)
+    motion = Case.load("sway-sloshing", over).motion()
+    t_lin, eta_lin, _ = linear_response(motion, T_END_1, x_probe)
+    eta_lin = np.interp(t, t_lin, eta_lin)
+    # the t = 0 frame is left out: there the particles still carry the lattice's reference
+    # density and the probe reads without the still-water offset subtracted above
+    ok = np.isfinite(eta_sph) & (t > 0.0)
+    rms = lambda v: float(np.sqrt(np.mean(v[ok] ** 2)))  # noqa: E731
+    rel = rms(eta_sph - eta_series) / rms(eta_series)
+    lag = xcorr_lag(t[ok], eta_series[ok], eta_sph[ok])
+    res = {
+        "spacing_m": spacing, "fluid_particles": summ["fluid_particles"], "steps": summ["steps"],
+        "wall_time_s": wall, "run_folder": str(out.relative_to(_runs.ROOT)), "code": summ.get("code"),
+        "sigma_over_omega_1": RATIO_1, "sigma_rad_s": sigma, "amplitude_m": AMP, "t_end_s": T_END_1,
+        "probe_y_m": PROBE_Y, "probe_still_water_offset_m": offset, "probe_reading_t0_m": offset_t0,
+        "probe_offset_note": "subtracted: the wave probe's reading on still water after 3 steps (the colour "
+                             "function uses the particles' summation density, deficient at the surface)",
+        "mean_level_rms_mm": float(1000 * np.sqrt(np.nanmean(mean_level**2))),
+        "rms_series_mm": 1000 * rms(eta_series), "rms_sph_mm": 1000 * rms(eta_sph),
+        "rms_diff_mm": 1000 * rms(eta_sph - eta_series),
+        "rms_diff_rel": rel,
+        "rms_diff_rel_target": RMS_TARGET, "rms_pass": bool(rel < RMS_TARGET),
+        "xcorr_lag_s": lag, "xcorr_lag_target_s": LAG_TARGET, "phase_pass": bool(abs(lag) <= LAG_TARGET),
+        "max_abs_sph_mm": float(1000 * np.nanmax(np.abs(eta_sph))),
+        "max_abs_series_mm": float(1000 * np.max(np.abs(eta_series))),
+        "series_wall_vs_probe_rms_rel": rms(eta_wall - eta_series) / rms(eta_series),
+        "ramped_start_linear_vs_series_rms_rel": rms(eta_lin - eta_series) / rms(eta_series),
+        "sph_vs_ramped_start_linear_rms_rel": rms(eta_sph - eta_lin) / rms(eta_lin),
+        "first_half_rms_diff_rel": None, "second_half_rms_diff_rel": None,
+    }
+    for name, sel in (("first_half_rms_diff_rel", t <= 0.5 * T_END_1), ("second_half_rms_diff_rel", t > 0.5 * T_END_1)):
+        s = sel & ok
+        res[name] = float(np.sqrt(np.mean((eta_sph[s] - eta_series[s]) ** 2)) / np.sqrt(np.mean(eta_series[s] ** 2)))
+    # diagnostic: the antisymmetric part (left - right) / 2 holds the odd modes of the linear
+    # series and none of the probes' common still-water bias or the even (second-order) modes
+    anti = 0.5 * (pr["left"] - pr["right"])
+    res["antisymmetric_rms_diff_rel"] = rms(anti - eta_series) / rms(eta_series)
+    res["antisymmetric_xcorr_lag_s"] = xcorr_lag(t[ok], eta_series[ok], anti[ok])
+    for name, sel in (("first_half", t <= 0.5 * T_END_1), ("second_half", t > 0.5 * T_END_1)):
+        s = sel & ok
+        res[f"{name}_rms_ratio_sph_over_series"] = float(np.sqrt(np.mean(eta_sph[s] ** 2) / np.mean(eta_series[s] ** 2)))
+    res["max_volume_change"] = summ.get("max_volume_change")
+    series = {"t": t, "sph": eta_sph, "series": eta_series, "wall": eta_wall, "linear_ramped": eta_lin}
+    return {"summary": res, "series": series}
+
+
+def force_part(spacing: float, reuse: bool) -> dict:
+    from warp_isph.case import Case
+
+    sigma = RATIO_2 * OMEGA_1
+    period = 2.0 * math.pi / sigma
+    t_fit0 = RAMP_PERIODS_2 * period
+    t_end = round(t_fit0 + FIT_PERIODS_2 * period + 0.05, 2)
+    over = [f"numerics.spacing={spacing}", f"numerics.end_time={t_end}", f"motion.period={period:.9f}",
+            f"motion.ramp_periods={RAMP_PERIODS_2}", "name=sway-sloshing-0.5"]
+    out, summ, wall = _runs.run("sway-sloshing", over, "sway-sloshing-0.5" if spacing == 0.005 else
+                                f"sway-sloshing-0.5-{spacing:g}", reuse)
+    ld = _runs.read_csv(out / "loads.csv")
+    t, fy = ld["time"], ld["fy"]
+    sel = t >= t_fit0
+    free = [float(SIGMA_MODES[0]), float(SIGMA_MODES[1])]
+    fit = fit_forced_amplitude(t[sel], fy[sel], sigma, free)
+    steady = M_LIQUID * sigma**2 * AMP * steady_force_ratio(sigma)
+    motion = Case.load("sway-sloshing", over).motion()
+    t_lin, _, f_lin = linear_response(motion, t_end, 0.0, dt=5.0e-4)
+    sel_lin = t_lin >= t_fit0
+    fit_lin = fit_forced_amplitude(t_lin[sel_lin], f_lin[sel_lin], sigma, free)
+    rel = fit["amplitude"] / steady - 1.0
+    res = {
+        "spacing_m": spacing, "fluid_particles": summ["fluid_particles"], "steps": summ["steps"],
+        "wall_time_s": wall, "run_folder": str(out.relative_to(_runs.ROOT)), "code": summ.get("code"),
+        "sigma_over_omega_1": RATIO_2, "sigma_rad_s": sigma, "period_s": period, "amplitude_m": AMP,
+        "ramp_periods": RAMP_PERIODS_2, "fit_window_s": [t_fit0, t_end], "t_end_s": t_end,
+        "steady_formula_amplitude_N_per_m": steady,
+        "steady_formula_ratio": steady_force_ratio(sigma),
+        "sph_fit": fit,
+        "sph_amplitude_N_per_m": fit["amplitude"],
+        "sph_amplitude_rel_error": rel, "target_rel": FORCE_TARGET, "force_pass": bool(abs(rel) <= FORCE_TARGET),
+        "fit_method_check_on_linear_response": {"amplitude_N_per_m": fit_lin["amplitude"],
+                                                "rel_error_vs_steady": fit_lin["amplitude"] / steady - 1.0,
+                                                "phase_deg": fit_lin["phase_deg"]},
+        "max_volume_change": summ.get("max_volume_change"),
+    }
+    return {"summary": res, "series": {"t": t, "fy": fy, "t_lin": t_lin, "f_lin": f_lin, "fit": fit,
+                                       "sigma": sigma, "t_fit0": t_fit0}}
+
+
+def figure(el: dict, fo: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(12, 7.5))
+    s, e = el["series"], el["summary"]
+    ax[0].plot(s["t"], 1000 * s["series"], "k-", lw=1.2, label="Faltinsen linear series (200 modes), at the probe")
+    ax[0].plot(s["t"], 1000 * s["linear_ramped"], "c--", lw=0.8, label="linear, the case's ramped start")
+    ax[0].plot(s["t"], 1000 * s["sph"], "r-", lw=1.0, label=f"warp_isph, dx = {1000 * e['spacing_m']:g} mm")
+    ax[0].set(xlabel="t [s]", ylabel="eta [mm]",
+              title=f"sigma/omega_1 = {RATIO_1}: elevation 5 % of L from the left wall; RMS diff "
+                    f"{100 * e['rms_diff_rel']:.1f} % (target < {100 * RMS_TARGET:g} %), lag {1000 * e['xcorr_lag_s']:.0f} ms")
+    ax[0].legend(fontsize=8, loc="upper left")
+    ax[0].grid(alpha=0.3)
+    f, fs = fo["series"], fo["summary"]
+    sig, c = f["sigma"], f["fit"]
+    ax[1].plot(f["t_lin"], f["f_lin"], "k-", lw=0.8, label="linear modal response (same motion)")
+    ax[1].plot(f["t"], f["fy"], "r-", lw=0.8, label="warp_isph F_y (liquid on tank)")
+    tt = f["t"][f["t"] >= f["t_fit0"]]
+    ax[1].plot(tt, c["in_phase"] * np.sin(sig * tt) + c["quadrature"] * np.cos(sig * tt) + c["offset"], "b--",
+               lw=1.0, label=f"fitted forced part: {c['amplitude']:.3f} N/m")
+    st = fs["steady_formula_amplitude_N_per_m"]
+    ax[1].plot(tt, st * np.sin(sig * tt), "g:", lw=1.2, label=f"steady formula: {st:.3f} N/m")
+    ax[1].axvline(f["t_fit0"], color="0.5", ls=":")
+    ax[1].set(xlabel="t [s]", ylabel="F_y [N/m]",
+              title=f"sigma/omega_1 = {RATIO_2}: horizontal force; amplitude error "
+                    f"{100 * fs['sph_amplitude_rel_error']:+.2f} % (target +-{100 * FORCE_TARGET:g} %)")
+    ax[1].legend(fontsize=8, loc="upper left")
+    ax[1].grid(alpha=0.3)
+    fig.suptitle("Forced sway, L = 0.57 m, h = 0.15 m, A = 5 mm (tank frame y = Faltinsen's x)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--spacing", type=float, default=0.005, help="particle spacing [m] (default: the case's 5 mm)")
+    p.add_argument("--reuse", action="store_true", help="analyse completed runs in runs/validation/")
+    p.add_argument("--skip-force", action="store_true", help="only the elevation run")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    _runs.quiet_warp()
+    t0 = time.perf_counter()
+    ref = check_reference()
+    log.info("series check against the table: max |d eta| = %.2e mm, max |d ratio| = %.2e",
+             ref["eta_max_abs_diff_mm"], ref["force_ratio_max_abs_diff"])
+    el = elevation_part(args.spacing, args.reuse)
+    e = el["summary"]
+    log.info("elevation: RMS diff %.1f %% of the series' RMS, lag %.0f ms", 100 * e["rms_diff_rel"],
+             1000 * e["xcorr_lag_s"])
+    result = {"case": "sway-sloshing", "reference": "Faltinsen 1978 linear (REFERENCE_DATA.md section 2)",
+              "frames": "tank frame y-z section; sway along +y; force of the liquid on the tank, tank axes",
+              "code": _runs.code_state(), "reference_check": ref, "elevation": e}
+    passed = ref["agrees_with_table"] and e["rms_pass"] and e["phase_pass"]
+    fo = None
+    if not args.skip_force:
+        fo = force_part(args.spacing, args.reuse)
+        f = fo["summary"]
+        log.info("force: SPH %.3f N/m against %.3f N/m (%+.2f %%); the fit on the linear response gives %+.3f %%",
+                 f["sph_amplitude_N_per_m"], f["steady_formula_amplitude_N_per_m"], 100 * f["sph_amplitude_rel_error"],
+                 100 * f["fit_method_check_on_linear_response"]["rel_error_vs_steady"])
+        result["force"] = f
+        passed = passed and f["force_pass"]
+    result["passed"] = bool(passed)
+    result["spacing_m"] = args.spacing
+    result["script_wall_time_s"] = time.perf_counter() - t0
+    path = _runs.write_json("sway_sloshing", result)
+    if fo is not None:
+        figure(el, fo, _runs.RESULTS / "sway_sloshing.png")
+    log.info("wrote %s; passed = %s", path, passed)
+    return 0 if passed else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
