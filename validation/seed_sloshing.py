@@ -25,8 +25,17 @@ from warp_isph.analysis import fit_damped_harmonic, linear_period
 L, H, A = 0.1, 0.05, 0.005
 
 
+REUSE = False
+
+
 def one(label: str, overrides: list[str], out: Path) -> dict:
-    summary = run("cosine-sloshing", overrides, out)
+    import json
+
+    done = out / "summary.json"
+    if REUSE and done.exists() and json.loads(done.read_text()).get("status") == "completed":
+        summary = json.loads(done.read_text())        # --reuse: a finished run of this script
+    else:
+        summary = run("cosine-sloshing", overrides, out)
     probes = read_csv(out / "probes.csv")
     fit = fit_damped_harmonic(probes["time"], probes["left"], linear_period(L, H))
     ref = read_ref("sloshing_theory.csv")
@@ -47,7 +56,11 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default="runs/validation/seed")
+    ap.add_argument("--reuse", action="store_true", help="reuse finished runs in --out instead of rerunning")
+    ap.add_argument("--end", type=float, default=1.5, help="simulated time of the 3D run [s]")
     args = ap.parse_args()
+    global REUSE
+    REUSE = args.reuse
     base = Path(args.out)
     runs = []
     if not args.quick:
@@ -56,6 +69,7 @@ def main() -> None:
         runs.append(one("2D 2 mm", ["numerics.spacing=0.002"], base / "2d_2mm"))
     runs.append(one("2D 2.5 mm", ["numerics.spacing=0.0025"], base / "2d_2.5mm"))
     runs.append(one("3D 2.5 mm (Ly = 0.02 m)", ["numerics.spacing=0.0025", "tank.size=[0.1, 0.02, 0.065]",
+                                               f"numerics.end_time={args.end}",
                                                "output.probes=[{name='left', position=[-0.045, 0.0]}, "
                                                "{name='right', position=[0.045, 0.0]}]"], base / "3d_2.5mm"))
     finest = runs[0]
