@@ -647,12 +647,3 @@ class Case:
     def to_dict(self) -> dict:
         """The resolved case (every default filled in), JSON-serialisable; ``from_dict`` reads it back."""
         return json.loads(json.dumps(self.data))
-
-    def to_toml(self) -> str:
-        """The case with every default filled in (``warp-isph cases show``)."""
-        import tomli_w  # optional: only for printing
-
-        def drop_none(d):
-            return {k: drop_none(v) if isinstance(v, dict) else v for k, v in d.items() if v is not None}
-
-        return tomli_w.dumps(drop_none(self.data))
