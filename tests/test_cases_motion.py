@@ -76,9 +76,9 @@ def test_case_geometry_matches_the_references():
     assert 2 * math.pi / p3["motion"]["period"] == pytest.approx(2.0, rel=1e-7)
     pp = {p["name"]: p["position"] for p in p3["output"]["pressure_probes"]}
     assert pp == {"P2": [0.46, 0.0, 0.17], "P8": [-0.46, 0.0, 0.45]}
-    # the 3D lattice fits the tank exactly (30 x 15 cells)
+    # the 3D lattice fits the tank exactly (24 x 12 cells)
     m = Case.load("pitch-3d").model("cpu")
-    assert m.n_fluid == 30 * 15 * 15
+    assert m.n_fluid == 24 * 12 * 12
 
 
 def _earth_equals_rotated(loads, motion):

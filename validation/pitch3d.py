@@ -9,11 +9,12 @@ mid-breadth on the wall surfaces, against the digitised experimental records
 Figures: the SPH record interpolated to the experiment's sample times; RMS of
 the difference [kPa] for P2 and P8, each relative to the mean level of the
 experimental P2 record (3.227 kPa). Target: both within 10 %. Also reported:
+the same after a 0.1 s moving average of the (noisy, coarse 3D) SPH record,
 the mean difference (bias), the RMS after removing it, the correlation
 coefficient and the ratio of the fluctuation amplitudes, and the hydrostatic
 values rho g (d - z) of the nominal fill: the experimental P2 record's mean
-lies 0.33 kPa (10.3 % of its mean) above rho g (0.465 - 0.17) = 2.894 kPa, so
-a bias of that size is in the data, not in the solver.
+lies 0.33 kPa (10.3 % of its mean) above rho g (0.465 - 0.17) = 2.894 kPa: a
+bias of that order is in the level of the record, not in the dynamics.
 
     python validation/pitch3d.py [--spacing DX] [--reuse]
 
@@ -41,7 +42,20 @@ FILL, RHO, G = 0.465, 1000.0, 9.81
 PROBES = {"P2": 0.17, "P8": 0.45}
 
 
+SMOOTH_S = 0.1     # diagnostic only: a centred moving average of the SPH record over 0.1 s
+
+
+def smooth(t, p, width: float = SMOOTH_S):
+    n = max(1, int(round(width / (t[1] - t[0]))))
+    if n % 2 == 0:
+        n += 1
+    pad = np.pad(p, n // 2, mode="edge")
+    return np.convolve(pad, np.ones(n) / n, mode="valid")
+
+
 def compare(t_sph, p_sph, t_exp, p_exp, p2_mean: float) -> dict:
+    smoothed = np.interp(t_exp, t_sph, smooth(t_sph, p_sph))
+    d_s = smoothed - p_exp
     sph = np.interp(t_exp, t_sph, p_sph)
     d = sph - p_exp
     rms = float(np.sqrt(np.mean(d**2)))
@@ -56,7 +70,14 @@ def compare(t_sph, p_sph, t_exp, p_exp, p2_mean: float) -> dict:
             "sph_mean_kPa": float(sph.mean()), "exp_mean_kPa": float(p_exp.mean()),
             "sph_min_max_kPa": [float(sph.min()), float(sph.max())],
             "exp_min_max_kPa": [float(p_exp.min()), float(p_exp.max())],
-            "pass": bool(rms / p2_mean <= TARGET)}
+            "pass": bool(rms / p2_mean <= TARGET),
+            "diagnostic_smoothed": {"window_s": SMOOTH_S,
+                                    "rms_diff_kPa": float(np.sqrt(np.mean(d_s**2))),
+                                    "rms_diff_rel_P2_mean": float(np.sqrt(np.mean(d_s**2)) / p2_mean),
+                                    "rms_diff_without_bias_rel_P2_mean":
+                                        float(np.sqrt(np.mean((d_s - d_s.mean()) ** 2)) / p2_mean),
+                                    "correlation": float(np.corrcoef(smoothed, p_exp)[0, 1])},
+            "sph_record_noise_kPa": float(np.std(p_sph[t_sph > 0.5] - smooth(t_sph, p_sph)[t_sph > 0.5]))}
 
 
 def figure(t, rec: dict, ref: dict, res: dict, spacing: float, path: Path) -> None:
@@ -68,7 +89,8 @@ def figure(t, rec: dict, ref: dict, res: dict, spacing: float, path: Path) -> No
     fig, ax = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
     for a, name in zip(ax, PROBES):
         r = res[name]
-        a.plot(t, rec[name] / 1000.0, "r-", lw=1.0, label=f"warp_isph, dx = {1000 * spacing:.1f} mm")
+        a.plot(t, rec[name] / 1000.0, "r-", lw=0.7, label=f"warp_isph, dx = {1000 * spacing:.1f} mm")
+        a.plot(t, smooth(t, rec[name]) / 1000.0, "b-", lw=1.2, label=f"warp_isph, {SMOOTH_S:g} s moving average (diagnostic)")
         a.plot(ref[name]["t_s"], ref[name]["p_kPa"], "ko", ms=4, label="Akyildiz & Unal 2006 (digitised)")
         a.axhline(RHO * G * (FILL - PROBES[name]) / 1000.0, color="0.5", ls=":", lw=1,
                   label="rho g (0.465 m - z), nominal fill")

@@ -4,7 +4,8 @@ Built-in case ``spheric-10``: a 0.9 m x 0.508 m y-z section, fill 0.093 m,
 roll 4 deg at T = 1.630 s about the bottom centre, a sine with a one-period
 ramp. The pressure probe ``p_left`` (left wall, z = 0.093 m) is recorded after
 every time step (the case's 1 ms output frames are replaced here by 10 ms
-frames plus this per-step record, which is what resolves the peaks).
+frames, stepped as the run loop does, plus this per-step record, which is
+what resolves the peaks).
 
 Impact peaks: the record's maximum in each forcing period after the ramp,
 [k T, (k + 1) T) for k = 1..4 (no tuning to the expected times: the windows
@@ -42,6 +43,7 @@ N_PEAKS = 4
 IMPACT_MIN_PA = 1000.0
 TIME_TOL = 0.05
 PROBE = "p_left"
+BLOWUP_MARGIN = 0.1     # a failed run's record is not used in its last 0.1 s (the blow-up itself)
 
 
 def simulate(overrides: list[str], out: Path, reuse: bool) -> tuple[dict, float, dict]:
@@ -69,30 +71,29 @@ def simulate(overrides: list[str], out: Path, reuse: bool) -> tuple[dict, float,
     waves = ProbeSet(sim.solver, waves=sim.probes.waves)
     end = case.data["numerics"]["end_time"]
     rows = []
-    next_wave, next_check = 0.0, 0.0
     wave_rows = []
     failure = None
+    frame = 0.01        # wave probes and health checks; the run loop's even sub-steps to these times
+
+    def record():
+        rows.append((sim.time, probe.evaluate(sim.state)[PROBE], float(sim.motion.sample(sim.time).pose[3])))
+
     wall0 = time.perf_counter()
     try:
+        record()
+        k = 0
         while True:
-            p = probe.evaluate(sim.state)[PROBE]
-            roll = float(sim.motion.sample(sim.time).pose[3])
-            rows.append((sim.time, p, roll))
-            if sim.time >= next_wave - 1e-12:
-                w = waves.evaluate(sim.state)
-                wave_rows.append((sim.time, *[w[pr.name] for pr in sim.probes.waves]))
-                next_wave += 0.01
-            if sim.time >= next_check - 1e-12:
+            w = waves.evaluate(sim.state)
+            wave_rows.append((sim.time, *[w[pr.name] for pr in sim.probes.waves]))
+            if k % 10 == 0:
                 sim.check()
-                next_check += 0.1
             if sim.time >= end - 1e-12:
                 break
-            dt = min(sim.stable_dt(), end - sim.time)
-            sim.step(dt)
+            k += 1
+            sim.advance(min(end, k * frame), on_step=record)
     except SimulationError as exc:          # keep the record up to the failure
         failure = str(exc)
         log.info("the run failed: %s", exc)
-        rows = [r for r in rows if r[0] <= sim.time - 0.1]   # drop the blow-up itself (the last 0.1 s)
     wall = time.perf_counter() - wall0
     arr = np.array(rows)
     with open(rec, "w") as fh:
@@ -150,7 +151,7 @@ def compare(peaks: list[dict]) -> list[dict]:
     return rows
 
 
-def figure(rec: dict, table: list[dict], spacing: float, path: Path) -> None:
+def figure(rec: dict, table: list[dict], spacing: float, path: Path, failed_at: float | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -168,6 +169,13 @@ def figure(rec: dict, table: list[dict], spacing: float, path: Path) -> None:
         if r["sph_time_s"] is not None:
             ax[0].plot(r["sph_time_s"], r["sph_Pa"] / 1000, "bo", mfc="none", ms=7,
                        label="warp_isph peak per period" if r["peak"] == 1 else None)
+    valid = t <= failed_at - BLOWUP_MARGIN if failed_at is not None else np.isfinite(t)
+    top = max(9.0, 1.2 * float(np.max(p[valid])) / 1000.0)
+    ax[0].set_ylim(min(-1.0, 1.2 * float(np.min(p[valid])) / 1000.0), top)
+    if failed_at is not None:
+        for a in ax:
+            a.axvline(failed_at, color="m", ls="--", lw=1.0)
+        ax[0].text(failed_at, 0.9 * top, f" run failed at {failed_at:.2f} s", color="m", fontsize=8)
     ax[0].set(ylabel="p [kPa]", title="SPHERIC Test 10, water, lateral impact: left-wall pressure at z = 0.093 m")
     ax[0].legend(fontsize=8, loc="upper left")
     ax[0].grid(alpha=0.3)
@@ -195,7 +203,8 @@ def main(argv=None) -> int:
     name = args.out_name or ("spheric-10" if args.spacing is None else f"spheric-10-{args.spacing:g}")
     t0 = time.perf_counter()
     rec, wall, info = simulate(over, _runs.RUNS / name, args.reuse)
-    peaks = find_peaks(rec["time"], rec["p_left"], PERIOD)
+    t_ok = rec["time"] <= info["failed_at_s"] - BLOWUP_MARGIN if info.get("failure") else np.isfinite(rec["time"])
+    peaks = find_peaks(rec["time"][t_ok], rec["p_left"][t_ok], PERIOD)
     table = compare(peaks)
     for r in table:
         log.info("peak %d: %s Pa at %s s (band %.0f-%.0f Pa, t_exp %.2f s)", r["peak"], r["sph_Pa"], r["sph_time_s"],
@@ -223,7 +232,7 @@ def main(argv=None) -> int:
     result["script_wall_time_s"] = time.perf_counter() - t0
     suffix = "" if args.out_name is None else f"_{args.out_name}"
     path = _runs.write_json(f"spheric10{suffix}", result)
-    figure(rec, table, info["spacing_m"], _runs.RESULTS / f"spheric10{suffix}.png")
+    figure(rec, table, info["spacing_m"], _runs.RESULTS / f"spheric10{suffix}.png", info.get("failed_at_s"))
     log.info("wrote %s; passed = %s", path, result["passed"])
     return 0 if result["passed"] else 1
 
