@@ -65,7 +65,8 @@ def test_case_geometry_matches_the_references():
     w1 = math.sqrt(9.81 * math.pi / 0.57 * math.tanh(math.pi / 0.57 * 0.15))
     assert 2 * math.pi / sway["motion"]["period"] / w1 == pytest.approx(0.583, rel=1e-6)
     assert sway["motion"]["amplitude"] == 0.005
-    assert [p["position"][0] for p in sway["output"]["probes"]] == pytest.approx([-0.285 + 0.05 * 0.57, 0.285 - 0.05 * 0.57])
+    inset = 0.05 * 0.57                 # 5 % of L from the end walls
+    assert [p["position"][0] for p in sway["output"]["probes"]] == pytest.approx([-0.285 + inset, 0.285 - inset])
     sph = Case.load("spheric-10").data
     assert sph["tank"]["size"] == [0.9, 0.508] and sph["fluid"]["fill_height"] == 0.093
     assert math.degrees(sph["motion"]["amplitude"]) == pytest.approx(4.0, rel=1e-6)
@@ -131,12 +132,14 @@ def test_spheric10_pressure_probe_on_still_water():
     within 2h of the point, and on still water at the free surface those all lie below
     it, between dx/2 (the top layer) and 2h deep; its reading is rho g times their
     kernel-weighted mean depth, a positive bias between rho g dx/2 and rho g h
-    (h = 1.7 dx: 45 and 154 Pa here; measured about rho g dx, 90 Pa, at 6.2 mm 60 Pa:
-    1.6 % of the smallest mean impact peak, 3.7 kPa). Tolerance: that band. The same probe moved to mid-depth (z = 0.0465 m, a full vertical
-    support, the wall cutting it only horizontally) must read rho g (0.093 - z) within
-    3 % (the hydrostatic accuracy of the solver at this resolution); and moving the
-    surface probe half a spacing into the liquid (y + dx/2) changes its reading by
-    under rho g dx / 4 (the horizontal position does not matter on still water).
+    (h = 1.7 dx: 45 and 154 Pa here). Measured: about rho g dx (90 Pa here; 60 Pa at
+    the case's 6.2 mm, 1.6 % of the smallest mean impact peak, 3.7 kPa). Tolerance:
+    that band. The same probe moved to mid-depth (z = 0.0465 m: a full vertical
+    support, the wall cutting it only horizontally) must read rho g (d - z) within 3 %
+    (d = 0.0928 m, the lattice's 10 layers; 3 % is the solver's hydrostatic accuracy at
+    this resolution, measured +1.5 %); moving the surface probe half a spacing into
+    the liquid (y + dx/2) changes its reading by under rho g dx / 4 (on still water
+    the horizontal position does not matter).
     """
     dx = 0.009278                  # 0.9 m / 97 (the lattice fills the tank length), 10 layers
     h = 1.7 * dx
@@ -153,4 +156,5 @@ def test_spheric10_pressure_probe_on_still_water():
     v = sim.probes.evaluate(sim.state)
     assert 0.5 * RHO_G * dx <= v["p_left"] <= RHO_G * h
     assert abs(v["p_inside"] - v["p_left"]) <= 0.25 * RHO_G * dx
-    assert v["p_mid"] == pytest.approx(RHO_G * (0.093 - 0.0465), rel=0.03)
+    depth = 10 * dx
+    assert v["p_mid"] == pytest.approx(RHO_G * (depth - 0.0465), rel=0.03)

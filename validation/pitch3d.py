@@ -90,7 +90,8 @@ def figure(t, rec: dict, ref: dict, res: dict, spacing: float, path: Path) -> No
     for a, name in zip(ax, PROBES):
         r = res[name]
         a.plot(t, rec[name] / 1000.0, "r-", lw=0.7, label=f"warp_isph, dx = {1000 * spacing:.1f} mm")
-        a.plot(t, smooth(t, rec[name]) / 1000.0, "b-", lw=1.2, label=f"warp_isph, {SMOOTH_S:g} s moving average (diagnostic)")
+        a.plot(t, smooth(t, rec[name]) / 1000.0, "b-", lw=1.2,
+               label=f"warp_isph, {SMOOTH_S:g} s moving average (diagnostic)")
         a.plot(ref[name]["t_s"], ref[name]["p_kPa"], "ko", ms=4, label="Akyildiz & Unal 2006 (digitised)")
         a.axhline(RHO * G * (FILL - PROBES[name]) / 1000.0, color="0.5", ls=":", lw=1,
                   label="rho g (0.465 m - z), nominal fill")

@@ -165,7 +165,8 @@ def figure(rec: dict, table: list[dict], spacing: float, path: Path, failed_at: 
         ax[0].fill_between([r["exp_time_s"] - TIME_TOL, r["exp_time_s"] + TIME_TOL], lo / 1000, hi / 1000,
                            color="0.8", zorder=0, label="experiment: mean +- 2 std, time +- 0.05 s"
                            if r["peak"] == 1 else None)
-        ax[0].plot(r["exp_time_s"], r["exp_mean_Pa"] / 1000, "ks", ms=5, label="experiment mean" if r["peak"] == 1 else None)
+        ax[0].plot(r["exp_time_s"], r["exp_mean_Pa"] / 1000, "ks", ms=5,
+                   label="experiment mean" if r["peak"] == 1 else None)
         if r["sph_time_s"] is not None:
             ax[0].plot(r["sph_time_s"], r["sph_Pa"] / 1000, "bo", mfc="none", ms=7,
                        label="warp_isph peak per period" if r["peak"] == 1 else None)
@@ -230,7 +231,7 @@ def main(argv=None) -> int:
     }
     result["passed"] = bool(info["completed"] and all(r["value_pass"] and r["time_pass"] for r in table))
     result["script_wall_time_s"] = time.perf_counter() - t0
-    suffix = "" if args.out_name is None else f"_{args.out_name}"
+    suffix = f"_{args.out_name}" if args.out_name else ("" if args.spacing is None else f"_{1000 * args.spacing:g}mm")
     path = _runs.write_json(f"spheric10{suffix}", result)
     figure(rec, table, info["spacing_m"], _runs.RESULTS / f"spheric10{suffix}.png", info.get("failed_at_s"))
     log.info("wrote %s; passed = %s", path, result["passed"])

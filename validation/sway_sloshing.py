@@ -112,6 +112,29 @@ def linear_response(motion, t_end: float, x_from_wall: float, dt: float = 2.0e-4
     return t, eta, force
 
 
+def damped_series(t, sigma, x_from_wall: float, zeta: float, freq_scale: float = 1.0, modes: int = 50):
+    """The series with its free oscillations damped (modal damping ratio zeta) and the free
+    first mode's frequency scaled: a two-parameter picture of a numerical solution."""
+    tt = np.atleast_1d(t)[:, None]
+    s = SIGMA_MODES[:modes].copy()
+    s[0] *= freq_scale
+    coef = C_MODES[:modes] * AMP * sigma / (s**2 - sigma**2) * np.cos(K_MODES[:modes] * x_from_wall)
+    return (coef * (s * np.sin(s * tt) * np.exp(-zeta * s * tt) - sigma * np.sin(sigma * tt))).sum(axis=1)
+
+
+def fit_damping(t, eta, sigma, x_from_wall: float) -> dict:
+    """Damping ratio and first-mode frequency ratio of the damped series closest to eta (RMS)."""
+    best = None
+    for zeta in np.arange(0.0, 0.0401, 0.001):
+        for fs in np.arange(0.97, 1.0301, 0.001):
+            r = float(np.sqrt(np.mean((eta - damped_series(t, sigma, x_from_wall, zeta, fs)) ** 2)))
+            if best is None or r < best[0]:
+                best = (r, zeta, fs)
+    r, zeta, fs = best
+    return {"zeta": float(zeta), "amplitude_loss_per_period": float(1.0 - math.exp(-2.0 * math.pi * zeta)),
+            "mode_1_frequency_ratio": float(fs), "residual_rms_rel": r / float(np.sqrt(np.mean(eta**2)))}
+
+
 def xcorr_lag(t, a, b, max_lag: float = 0.3) -> float:
     """Lag [s] (b later than a: positive) that maximises the correlation of b(t) with a(t - lag)."""
     dt = t[1] - t[0]
@@ -218,9 +241,14 @@ def elevation_part(spacing: float, reuse: bool) -> dict:
     res["antisymmetric_xcorr_lag_s"] = xcorr_lag(t[ok], eta_series[ok], anti[ok])
     for name, sel in (("first_half", t <= 0.5 * T_END_1), ("second_half", t > 0.5 * T_END_1)):
         s = sel & ok
-        res[f"{name}_rms_ratio_sph_over_series"] = float(np.sqrt(np.mean(eta_sph[s] ** 2) / np.mean(eta_series[s] ** 2)))
+        ratio = np.sqrt(np.mean(eta_sph[s] ** 2) / np.mean(eta_series[s] ** 2))
+        res[f"{name}_rms_ratio_sph_over_series"] = float(ratio)
+    res["damped_series_fit"] = fit_damping(t[ok], anti[ok], sigma, x_probe)
+    res["damped_series_fit_note"] = ("the antisymmetric SPH elevation against the series with its free modes damped "
+                                     "(ratio zeta) and the first mode's frequency scaled: the solver's numerical "
+                                     "damping and frequency error at this spacing")
     res["max_volume_change"] = summ.get("max_volume_change")
-    series = {"t": t, "sph": eta_sph, "series": eta_series, "wall": eta_wall, "linear_ramped": eta_lin}
+    series = {"t": t, "sph": np.where(t > 0.0, eta_sph, np.nan), "series": eta_series, "wall": eta_wall, "linear_ramped": eta_lin}
     return {"summary": res, "series": series}
 
 
@@ -278,7 +306,8 @@ def figure(el: dict, fo: dict, path: Path) -> None:
     ax[0].plot(s["t"], 1000 * s["sph"], "r-", lw=1.0, label=f"warp_isph, dx = {1000 * e['spacing_m']:g} mm")
     ax[0].set(xlabel="t [s]", ylabel="eta [mm]",
               title=f"sigma/omega_1 = {RATIO_1}: elevation 5 % of L from the left wall; RMS diff "
-                    f"{100 * e['rms_diff_rel']:.1f} % (target < {100 * RMS_TARGET:g} %), lag {1000 * e['xcorr_lag_s']:.0f} ms")
+                    f"{100 * e['rms_diff_rel']:.1f} % (target < {100 * RMS_TARGET:g} %), "
+                    f"lag {1000 * e['xcorr_lag_s']:.0f} ms")
     ax[0].legend(fontsize=8, loc="upper left")
     ax[0].grid(alpha=0.3)
     f, fs = fo["series"], fo["summary"]
@@ -334,9 +363,10 @@ def main(argv=None) -> int:
     result["passed"] = bool(passed)
     result["spacing_m"] = args.spacing
     result["script_wall_time_s"] = time.perf_counter() - t0
-    path = _runs.write_json("sway_sloshing", result)
+    name = "sway_sloshing" if args.spacing == 0.005 and fo is not None else f"sway_sloshing_{1000 * args.spacing:g}mm"
+    path = _runs.write_json(name, result)
     if fo is not None:
-        figure(el, fo, _runs.RESULTS / "sway_sloshing.png")
+        figure(el, fo, _runs.RESULTS / f"{name}.png")
     log.info("wrote %s; passed = %s", path, passed)
     return 0 if passed else 1
 
