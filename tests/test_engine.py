@@ -113,20 +113,23 @@ def test_probe_reads_initial_cosine_surface():
     assert np.max(np.abs(eta - exact)) < 0.75 * 0.002
 
 
-def test_parallel_cg_path_equals_cpu_fast_path():
-    """The CUDA code path of the CG (one launch per pass, chunked reductions, capture_while)
-    run on the CPU gives the same pressure as the single-launch CPU path, to the tolerance."""
+def test_cg_paths_agree():
+    """The three CG code paths on the same steps: the native C++ CPU loop equals the
+    Warp-language single launch bit for bit (same arithmetic in the same order), and the
+    CUDA code path (one launch per pass, chunked reductions, capture_while) run on the CPU
+    gives the same pressure to the tolerance."""
     model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
     results = []
-    for serial, chunks in ((True, 1), (False, 7)):
+    for path, chunks in (("native", 1), ("serial", 1), ("parallel", 7)):
         solver = SolverISPH(model, SolverConfig(reductions=chunks))
-        solver.cg.serial = serial
+        solver.cg.path = path
         s0, s1, ctl = model.state(), model.state(), model.control()
         for _ in range(3):
             solver.step(s0, s1, ctl, 1e-3)
             s0, s1 = s1, s0
         results.append((s0.particle_p.numpy().astype(np.float64), solver.stats()))
-    (pa, sa), (pb, sb) = results
+    (pn, sn), (pa, sa), (pb, sb) = results
+    assert np.array_equal(pn, pa) and sn["iterations_total"] == sa["iterations_total"]
     assert sa["failures"] == sb["failures"] == 0
     assert abs(sa["iterations_total"] - sb["iterations_total"]) <= 3
     # both stop at a relative residual of 1e-6; summation order differs -> agree to ~1e-5 relative

@@ -510,7 +510,7 @@ def test_operators_neighbours_and_widening():
 def test_ppe_cg_matches_direct_solve():
     """One solver step on the small sloshing tank; its PPE rebuilt as scipy CSR.
 
-    The system is diag/offd aligned with nbr_index/nbr_count, Dirichlet rows
+    The system is the solver's compact matrix (diag, offd, count, col), Dirichlet rows
     (free surface, dry walls) included as identity rows with b = p_dir.
     Asserts: A is symmetric (w_ij = w_ji) and positive definite (CG needs it);
     the Warp solution x has ||b - A x|| / ||b|| <= ppe_tolerance (its own
@@ -533,8 +533,7 @@ def test_ppe_cg_matches_direct_solve():
     assert stats["neighbour_overflow"] == 0 and stats["failures"] == 0
 
     n = solver.n
-    count, index = solver.nbr_count.numpy(), solver.nbr_index.numpy()
-    diag, offd = solver.diag.numpy(), solver.offd.numpy()
+    diag, offd, count, index = (a.numpy() for a in solver.ppe_matrix())
     b, x = solver.cg.b.numpy(), solver.cg.x.numpy()
     mask = np.arange(index.shape[1])[None, :] < count[:, None]
     rows = np.repeat(np.arange(n), count)

@@ -185,12 +185,16 @@ def check_reference() -> dict:
                                       and np.max(np.abs(ratio - ref_f["force_ratio"])) < 1e-5)}
 
 
-def elevation_part(spacing: float, reuse: bool) -> dict:
+def run_name(base: str, spacing: float, tag: str) -> str:
+    name = base if spacing == 0.005 else f"{base}-{spacing:g}"
+    return f"{name}-{tag}" if tag else name
+
+
+def elevation_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str = "") -> dict:
     from warp_isph.case import Case
 
-    over = [f"numerics.spacing={spacing}", f"numerics.end_time={T_END_1}"]
-    out, summ, wall = _runs.run("sway-sloshing", over, "sway-sloshing" if spacing == 0.005 else
-                                f"sway-sloshing-{spacing:g}", reuse)
+    over = [f"numerics.spacing={spacing}", f"numerics.end_time={T_END_1}", *extra]
+    out, summ, wall = _runs.run("sway-sloshing", over, run_name("sway-sloshing", spacing, tag), reuse)
     pr = _runs.read_csv(out / "probes.csv")
     t, eta_sph = pr["time"], pr["left"]
     # the probe's still-water reading (once the densities are the summation densities); see the note
@@ -252,7 +256,7 @@ def elevation_part(spacing: float, reuse: bool) -> dict:
     return {"summary": res, "series": series}
 
 
-def force_part(spacing: float, reuse: bool) -> dict:
+def force_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str = "") -> dict:
     from warp_isph.case import Case
 
     sigma = RATIO_2 * OMEGA_1
@@ -260,9 +264,8 @@ def force_part(spacing: float, reuse: bool) -> dict:
     t_fit0 = RAMP_PERIODS_2 * period
     t_end = round(t_fit0 + FIT_PERIODS_2 * period + 0.05, 2)
     over = [f"numerics.spacing={spacing}", f"numerics.end_time={t_end}", f"motion.period={period:.9f}",
-            f"motion.ramp_periods={RAMP_PERIODS_2}", "name=sway-sloshing-0.5"]
-    out, summ, wall = _runs.run("sway-sloshing", over, "sway-sloshing-0.5" if spacing == 0.005 else
-                                f"sway-sloshing-0.5-{spacing:g}", reuse)
+            f"motion.ramp_periods={RAMP_PERIODS_2}", "name=sway-sloshing-0.5", *extra]
+    out, summ, wall = _runs.run("sway-sloshing", over, run_name("sway-sloshing-0.5", spacing, tag), reuse)
     ld = _runs.read_csv(out / "loads.csv")
     t, fy = ld["time"], ld["fy"]
     sel = t >= t_fit0
@@ -336,6 +339,9 @@ def main(argv=None) -> int:
     p.add_argument("--spacing", type=float, default=0.005, help="particle spacing [m] (default: the case's 5 mm)")
     p.add_argument("--reuse", action="store_true", help="analyse completed runs in runs/validation/")
     p.add_argument("--skip-force", action="store_true", help="only the elevation run")
+    p.add_argument("--set", dest="extra", action="append", default=[], metavar="KEY=VALUE",
+                   help="extra case override for both runs (repeatable), e.g. numerics.kernel=\"cubic\"")
+    p.add_argument("--tag", default="", help="suffix of the run folders and the result JSON (with --set)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     _runs.quiet_warp()
@@ -343,7 +349,7 @@ def main(argv=None) -> int:
     ref = check_reference()
     log.info("series check against the table: max |d eta| = %.2e mm, max |d ratio| = %.2e",
              ref["eta_max_abs_diff_mm"], ref["force_ratio_max_abs_diff"])
-    el = elevation_part(args.spacing, args.reuse)
+    el = elevation_part(args.spacing, args.reuse, args.extra, args.tag)
     e = el["summary"]
     log.info("elevation: RMS diff %.1f %% of the series' RMS, lag %.0f ms", 100 * e["rms_diff_rel"],
              1000 * e["xcorr_lag_s"])
@@ -353,7 +359,7 @@ def main(argv=None) -> int:
     passed = ref["agrees_with_table"] and e["rms_pass"] and e["phase_pass"]
     fo = None
     if not args.skip_force:
-        fo = force_part(args.spacing, args.reuse)
+        fo = force_part(args.spacing, args.reuse, args.extra, args.tag)
         f = fo["summary"]
         log.info("force: SPH %.3f N/m against %.3f N/m (%+.2f %%); the fit on the linear response gives %+.3f %%",
                  f["sph_amplitude_N_per_m"], f["steady_formula_amplitude_N_per_m"], 100 * f["sph_amplitude_rel_error"],
@@ -364,6 +370,9 @@ def main(argv=None) -> int:
     result["spacing_m"] = args.spacing
     result["script_wall_time_s"] = time.perf_counter() - t0
     name = "sway_sloshing" if args.spacing == 0.005 and fo is not None else f"sway_sloshing_{1000 * args.spacing:g}mm"
+    if args.tag:
+        name += f"_{args.tag}"
+    result["overrides"] = args.extra
     path = _runs.write_json(name, result)
     if fo is not None:
         figure(el, fo, _runs.RESULTS / f"{name}.png")

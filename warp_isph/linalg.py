@@ -6,6 +6,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import cg as K
+from .kernels.cg_cpu import cg_solve_native
 from .kernels.reduce import sum_partials, sum_rows_partial
 
 
@@ -28,22 +29,42 @@ class Reducer:
         return self.total
 
 
-class JacobiPCG:
-    """Preconditioned CG on the fixed-width matrix (diag, offd, nbr_count, nbr_index).
+PATHS = ("native", "serial", "parallel")
 
-    Warm-started from ``x`` on entry; the solution is left in ``x``. On CUDA
-    the loop runs in :func:`wp.capture_while` (one launch per pass, dot
-    products by deterministic two-level reductions), so it can live inside a
-    CUDA graph; convergence is tested on the device after every iteration.
-    On the CPU (``serial``) the whole solve is one single-thread launch.
+
+class JacobiPCG:
+    """Preconditioned CG on the compact fixed-width matrix (diag, offd, count, col).
+
+    Warm-started from ``x`` on entry; the solution is left in ``x``. Three
+    code paths, one algorithm and stopping rule (``path``):
+
+    * ``"parallel"`` (CUDA default): one launch per pass inside
+      :func:`wp.capture_while`, dot products by deterministic two-level
+      reductions, convergence tested on the device, so a solve can live in a
+      CUDA graph;
+    * ``"native"`` (CPU default): the whole solve in one single-thread launch
+      of a native C++ loop (:mod:`warp_isph.kernels.cg_cpu`);
+    * ``"serial"``: the same single launch in Warp's kernel language (the
+      reference the native path is tested against; 3-4x slower per iteration).
     """
 
     def __init__(self, n: int, nchunks: int, device, tolerance: float, max_iterations: int,
-                 serial: bool | None = None, density_tolerance: float = 0.0, dt: wp.array | None = None):
+                 path: str | None = None, density_tolerance: float = 0.0, dt: wp.array | None = None,
+                 capacity: int = 0):
+        """``capacity``: the matrix's off-diagonal slots (offd.size); the native path's packed
+        rows are allocated here when it is given, else on the first solve."""
         self.n = n
         self.device = device
-        # CPU: the whole solve in one single-thread launch; CUDA: one launch per pass
-        self.serial = wp.get_device(device).is_cpu if serial is None else serial
+        if path is None:
+            path = "native" if wp.get_device(device).is_cpu else "parallel"
+        if path not in PATHS:
+            raise ValueError(f"CG path {path!r} is not known; allowed: {', '.join(PATHS)}")
+        if path != "parallel" and not wp.get_device(device).is_cpu:
+            raise ValueError(f"CG path {path!r} is single-threaded and for the CPU only; use 'parallel' on CUDA")
+        self.path = path
+        self._csr = None
+        if path == "native" and capacity > 0:
+            self._csr_scratch(capacity)
         f64 = wp.float64
         self.x = wp.zeros(n, dtype=f64, device=device)
         self.b = wp.zeros(n, dtype=f64, device=device)
@@ -82,7 +103,13 @@ class JacobiPCG:
 
     def solve(self, diag, offd, count, index) -> None:
         dev = self.device
-        if self.serial:
+        if self.path == "native":
+            self._csr_scratch(offd.size)
+            wp.launch(cg_solve_native, dim=1, inputs=[diag, offd, count, index, self.b, self.n, self.dt],
+                      outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags, *self._csr],
+                      device=dev)
+            return
+        if self.path == "serial":
             wp.launch(K.cg_solve_serial, dim=1, inputs=[diag, offd, count, index, self.b, self.n, self.dt],
                       outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags], device=dev)
             return
@@ -93,6 +120,14 @@ class JacobiPCG:
         cond = self.flags[3:4]
         wp.capture_while(cond, self._iteration, diag=diag, offd=offd, count=count, index=index)
         wp.launch(K.cg_finish, dim=1, inputs=[self.flags], device=dev)
+
+    def _csr_scratch(self, capacity: int) -> None:
+        """Packed-row (CSR) scratch of the native path, allocated on its first solve."""
+        if self._csr is None or self._csr[1].size < capacity:
+            dev = self.device
+            self._csr = (wp.zeros(self.n + 1, dtype=wp.int32, device=dev),
+                         wp.zeros(capacity, dtype=wp.int32, device=dev),
+                         wp.zeros(capacity, dtype=wp.float64, device=dev))
 
     # -- statistics (host reads) --------------------------------------------
     def stats(self) -> dict:

@@ -113,6 +113,8 @@ class SolverISPH:
         self.dirichlet = z(wp.int32)
         self.diag = z(wp.float64)
         self.offd = z(wp.float64, (n, self.max_nbrs))
+        self.ppe_count = z(wp.int32)
+        self.ppe_col = z(wp.int32, (n, self.max_nbrs))
         self.dt = z(float, 1)
         self.speed_partial = z(float, nchunks)
         self.speed = z(float, 1)
@@ -120,13 +122,14 @@ class SolverISPH:
         self.load_reduce = Reducer(LOAD_COLUMNS, nchunks, dev)
         self.nchunks = nchunks
         self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations,
-                            density_tolerance=cfg.ppe_density_tolerance, dt=self.dt)
+                            density_tolerance=cfg.ppe_density_tolerance, dt=self.dt, capacity=self.offd.size)
         normal = np.zeros(3, dtype=np.float32)
         if model.dim == 2:
             normal[1 if model.tank.plane == "xz" else 0] = 1.0
         self.plane_normal = wp.vec3(*normal)
         self.pin = self._pressure_pin()
-        # head of the roof's wall layers above the pinned top particle [Pa]
+        # full tank: the lowest fluid pressure [Pa], the head of the roof's wall layers over
+        # the top particle of the upright tank (its outermost roof layer then reads ~0)
         self.pin_value = model.rho_ref * model.gravity * (model.wall_layers + 0.5) * dx
         self._surface_threshold = cfg.free_surface_threshold or 0.5 * (self._r_top + self._r_second)
         second = cfg.second_layer_threshold
@@ -137,14 +140,15 @@ class SolverISPH:
         if self.pin >= 0:
             # A completely filled closed tank has no free surface and no Dirichlet row: its PPE
             # is singular (constant null space). The right-hand side is made consistent
-            # (zero mean) and the free constant fixed by p(pin) = pin_value, a positive head
-            # that keeps the pressure positive up to the roof.
+            # (zero mean) and the free constant fixed after the solve: min over the fluid of
+            # p = pin_value, a positive head that keeps the pressure positive everywhere.
             self._surface_threshold = -1.0
             self._second_threshold = 0.0
             self._wall_threshold = -1.0
         self._rhs_rows = z(wp.float64, (n, 2))
         self._rhs_reduce = Reducer(2, nchunks, dev)
         self._shift = z(wp.float64, 1)
+        self._min_partial = z(wp.float64, nchunks)
         self.steps = 0
         self._last_dt = 0.0
         # tank box for the wall-crossing safeguard: the wall surfaces, 0.1 spacing inside
@@ -283,7 +287,13 @@ class SolverISPH:
                   inputs=[self.x_star, self.rho_star, m.n_fluid, self.nbr_count, self.nbr_index, self.dirichlet,
                           self.p_dir, state_in.particle_p, self.rho_rest, self.div_v, self._w_div, self._w_rho,
                           self._rho_near, mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt],
-                  outputs=[self.diag, self.offd, self.cg.b, self.cg.x], device=self.device)
+                  outputs=[self.diag, self.offd, self.ppe_count, self.ppe_col, self.cg.b, self.cg.x],
+                  device=self.device)
+
+    def ppe_matrix(self) -> tuple[wp.array, wp.array, wp.array, wp.array]:
+        """The last step's PPE matrix (diag, offd, count, col): row i is diag[i] on the
+        diagonal and offd[i, k] at column col[i, k] for k < count[i]; b is ``self.cg.b``."""
+        return self.diag, self.offd, self.ppe_count, self.ppe_col
 
     def _solve(self) -> None:
         dev = self.device
@@ -292,14 +302,21 @@ class SolverISPH:
                       device=dev)
             total = self._rhs_reduce(self._rhs_rows, self.n)
             wp.launch(KS.rhs_remove_mean, dim=self.n, inputs=[self.cg.b, self.dirichlet, total], device=dev)
-        self.cg.solve(self.diag, self.offd, self.nbr_count, self.nbr_index)
+        self.cg.solve(*self.ppe_matrix())
+        if self.pin >= 0:
+            # the free constant: the lowest fluid pressure is set to pin_value > 0 (a full tank's
+            # liquid has no free surface to set its level; negative pressures would make the
+            # particles clump -- tensile instability -- wherever the tank's motion puts the lowest
+            # pressure, e.g. in the upper corner of a tilted tank)
+            wp.launch(KS.min_pressure_partial, dim=self.nchunks,
+                      inputs=[self.cg.x, self.dirichlet, self.model.n_fluid, self.nchunks],
+                      outputs=[self._min_partial], device=dev)
+            wp.launch(KS.pressure_reference, dim=1, inputs=[self._min_partial, self.nchunks, self.pin_value],
+                      outputs=[self._shift], device=dev)
+            wp.launch(KS.pressure_shift, dim=self.n, inputs=[self.cg.x, self.dirichlet, self._shift], device=dev)
         if self.config.wall_suction is False and self.model.n_wall > 0:
             wp.launch(KS.clamp_wall_pressure, dim=self.model.n_wall, inputs=[self.cg.x, self.model.n_fluid],
                       device=dev)
-        if self.pin >= 0:
-            wp.launch(KS.pressure_reference, dim=1, inputs=[self.cg.x, self.pin, self.pin_value],
-                      outputs=[self._shift], device=dev)
-            wp.launch(KS.pressure_shift, dim=self.n, inputs=[self.cg.x, self.dirichlet, self._shift], device=dev)
 
     def _correct(self, state_in: State, state_out: State) -> None:
         m = self.model

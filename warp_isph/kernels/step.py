@@ -298,10 +298,17 @@ def assemble_ppe(
     dt: wp.array(dtype=float),
     diag: wp.array(dtype=wp.float64),
     offd: wp.array2d(dtype=wp.float64),
+    ppe_count: wp.array(dtype=wp.int32),
+    ppe_col: wp.array2d(dtype=wp.int32),
     rhs: wp.array(dtype=wp.float64),
     x0: wp.array(dtype=wp.float64),
 ):
     """Rows of M p = b, M = -(Laplacian (19)), symmetric positive definite.
+
+    Stored compact: row i has ``ppe_count[i]`` off-diagonal entries
+    ``offd[i, k]`` at columns ``ppe_col[i, k]``, only the non-zero couplings
+    to unknowns (neighbours beyond the support, Dirichlet and inactive
+    columns are dropped), so the CG's products touch no padding.
 
     (M p)_i = sum_j w_ij (p_i - p_j); a Dirichlet neighbour's known p_j moves
     to the right-hand side (w_ij p_j), which keeps M symmetric.
@@ -325,29 +332,32 @@ def assemble_ppe(
         diag[i] = wp.float64(1.0)
         rhs[i] = wp.float64(p_dir[i])
         x0[i] = wp.float64(p_dir[i])
-        for k in range(count):
-            offd[i, k] = wp.float64(0.0)
+        ppe_count[i] = 0
         return
     xi = x[i]
     rho_i = pair_density(i, n_fluid, rho, rho_ref)
     d = float(0.0)
     bd = float(0.0)
     near = float(1.0)
+    m = int(0)
     for k in range(count):
         j = nbr_index[i, k]
         if dirichlet[j] == 4:
-            offd[i, k] = wp.float64(0.0)
             continue
         rij = xi - x[j]
         w = laplacian_weight(rij, rho_i, pair_density(j, n_fluid, rho, rho_ref), mass, inv_h, alpha, kind, eta2)
+        if w == 0.0:
+            continue
         d += w
         if dirichlet[j] != 0:
-            offd[i, k] = wp.float64(0.0)
             bd += w * p_dir[j]
             if j < n_fluid and w > 0.0:
                 near = rho_near_surface
         else:
-            offd[i, k] = wp.float64(-w)
+            offd[i, m] = wp.float64(-w)
+            ppe_col[i, m] = j
+            m += 1
+    ppe_count[i] = m
     diag[i] = wp.float64(d)
     h = dt[0]
     drho = rho[i] - rho_rest[i]
@@ -475,14 +485,33 @@ def rhs_remove_mean(b: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.
 
 
 @wp.kernel
-def pressure_reference(x: wp.array(dtype=wp.float64), pin: int, value: float, out: wp.array(dtype=wp.float64)):
-    out[0] = wp.float64(value) - x[pin]
+def min_pressure_partial(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32), n_fluid: int,
+                         nchunks: int, partial: wp.array(dtype=wp.float64)):
+    """Lowest pressure of the fluid unknowns over a strided slice."""
+    k = wp.tid()
+    s = wp.float64(1.0e300)
+    i = k
+    while i < n_fluid:
+        if dirichlet[i] == 0:
+            s = wp.min(s, x[i])
+        i += nchunks
+    partial[k] = s
+
+
+@wp.kernel
+def pressure_reference(partial: wp.array(dtype=wp.float64), nchunks: int, value: float,
+                       out: wp.array(dtype=wp.float64)):
+    """Shift that puts the lowest fluid pressure at ``value`` (> 0)."""
+    s = wp.float64(1.0e300)
+    for k in range(nchunks):
+        s = wp.min(s, partial[k])
+    out[0] = wp.float64(value) - s
 
 
 @wp.kernel
 def pressure_shift(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32),
                    shift: wp.array(dtype=wp.float64)):
-    """Fix the free constant of a full tank's pressure: p(pin) = the pin value."""
+    """Fix the free constant of a full tank's pressure (see :func:`pressure_reference`)."""
     i = wp.tid()
     if dirichlet[i] == 0:
         x[i] = x[i] + shift[0]

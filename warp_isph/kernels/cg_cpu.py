@@ -1,0 +1,163 @@
+"""The CPU fast path of the Jacobi-PCG: the whole solve as one native C++ loop nest.
+
+Warp runs a CPU kernel on one thread, and its generated code for a loop over
+array elements (range iterators, an address computation per access through
+the array's strides) runs a sparse matrix-vector product 3-4x slower than the
+same loop written in plain C++ (measured: 42k rows x 43 entries, 4.4 ms
+against 1.2 ms for both a hand-written loop and scipy's CSR product).
+``wp.func_native`` is Warp's documented escape hatch for such loops: the
+snippet below is the same algorithm, arithmetic order and stopping rule as
+:func:`warp_isph.kernels.cg.cg_solve_serial` (which stays as the reference
+and is tested against it), with raw pointers into the Warp arrays.
+
+The matrix is the compact fixed-width form built by ``assemble_ppe``: row i
+holds ``count[i]`` off-diagonal entries ``offd[i, k]`` at columns
+``col[i, k]`` (zeros and Dirichlet columns dropped), ``diag[i]`` on the
+diagonal. The first pass (r0 = b - A x0) also packs the rows into CSR
+scratch arrays (``ptr``, ``ccol``, ``cval``, capacity ``offd.size``): the
+fixed-width rows are ~half empty, and the iterations' products over packed
+rows run ~2x faster (measured: 42k rows x 36 entries of a 77 wide row,
+0.79 ms against 1.53 ms). The entries keep their order, so the arithmetic
+is that of the fixed-width loop. The scalars ``sc`` and ``flags`` are those
+of :mod:`warp_isph.kernels.cg`.
+"""
+
+import warp as wp
+
+_SNIPPET = r"""
+const int nn = n;
+const int w = (int)(offd.strides[0] / sizeof(double));
+const int wc = (int)(col.strides[0] / sizeof(int));
+const double* D = diag.data;
+const double* O = offd.data;
+const int* C = col.data;
+const int* cnt = count.data;
+const double* B = b.data;
+double* X = x.data;
+double* R = r.data;
+double* Z = z.data;
+double* P = p.data;
+double* Q = q.data;
+double* S = sc.data;
+int* F = flags.data;
+
+int* RP = ptr.data;
+int* CC = ccol.data;
+double* CV = cval.data;
+
+double rz = 0.0, rr = 0.0, bb = 0.0;
+int e0 = 0;
+for (int i = 0; i < nn; ++i) {
+    const double* oi = O + (long long)i * w;
+    const int* ci = C + (long long)i * wc;
+    double s = D[i] * X[i];
+    const int m = cnt[i];
+    RP[i] = e0;
+    for (int k = 0; k < m; ++k) {
+        const double v = oi[k];
+        const int j = ci[k];
+        s += v * X[j];
+        CV[e0] = v;
+        CC[e0] = j;
+        ++e0;
+    }
+    const double ri = B[i] - s;
+    const double zi = ri / D[i];
+    R[i] = ri; Z[i] = zi; P[i] = zi;
+    rz += ri * zi; rr += ri * ri; bb += B[i] * B[i];
+}
+RP[nn] = e0;
+const double h = (double)dt.data[0];
+const double e = S[7] / (h * h);
+double bound = S[5] * bb;
+const double absb = (double)nn * e * e;
+if (absb > bound) bound = absb;
+S[6] = bound;
+const int maxit = F[2];
+int it = 0;
+bool done = (rr <= bound) || (rr == 0.0);
+while (!done) {
+    double pq = 0.0;
+    for (int i = 0; i < nn; ++i) {
+        double s = D[i] * P[i];
+        const int e = RP[i + 1];
+        for (int k = RP[i]; k < e; ++k) s += CV[k] * P[CC[k]];
+        Q[i] = s;
+        pq += P[i] * s;
+    }
+    double a = 0.0;
+    if (pq > 0.0) a = rz / pq;
+    double rz_new = 0.0;
+    rr = 0.0;
+    for (int i = 0; i < nn; ++i) {
+        X[i] += a * P[i];
+        const double ri = R[i] - a * Q[i];
+        const double zi = ri / D[i];
+        R[i] = ri; Z[i] = zi;
+        rz_new += ri * zi; rr += ri * ri;
+    }
+    double beta = 0.0;
+    if (rz != 0.0) beta = rz_new / rz;
+    rz = rz_new;
+    it += 1;
+    if (rr <= bound) {
+        done = true;
+    } else if (it >= maxit) {
+        done = true;
+        F[6] += 1;
+    } else {
+        for (int i = 0; i < nn; ++i) P[i] = Z[i] + beta * P[i];
+    }
+}
+S[0] = rz; S[3] = rr; S[4] = bb;
+F[1] = it; F[0] = 1; F[3] = 0;
+F[4] += it;
+if (it > F[5]) F[5] = it;
+F[7] += 1;
+"""
+
+
+@wp.func_native(_SNIPPET)
+def _jacobi_pcg_native(
+    diag: wp.array(dtype=wp.float64),
+    offd: wp.array2d(dtype=wp.float64),
+    count: wp.array(dtype=wp.int32),
+    col: wp.array2d(dtype=wp.int32),
+    b: wp.array(dtype=wp.float64),
+    n: int,
+    dt: wp.array(dtype=float),
+    x: wp.array(dtype=wp.float64),
+    r: wp.array(dtype=wp.float64),
+    z: wp.array(dtype=wp.float64),
+    p: wp.array(dtype=wp.float64),
+    q: wp.array(dtype=wp.float64),
+    sc: wp.array(dtype=wp.float64),
+    flags: wp.array(dtype=wp.int32),
+    ptr: wp.array(dtype=wp.int32),
+    ccol: wp.array(dtype=wp.int32),
+    cval: wp.array(dtype=wp.float64),
+): ...
+
+
+@wp.kernel
+def cg_solve_native(
+    diag: wp.array(dtype=wp.float64),
+    offd: wp.array2d(dtype=wp.float64),
+    count: wp.array(dtype=wp.int32),
+    col: wp.array2d(dtype=wp.int32),
+    b: wp.array(dtype=wp.float64),
+    n: int,
+    dt: wp.array(dtype=float),
+    x: wp.array(dtype=wp.float64),
+    r: wp.array(dtype=wp.float64),
+    z: wp.array(dtype=wp.float64),
+    p: wp.array(dtype=wp.float64),
+    q: wp.array(dtype=wp.float64),
+    sc: wp.array(dtype=wp.float64),
+    flags: wp.array(dtype=wp.int32),
+    ptr: wp.array(dtype=wp.int32),
+    ccol: wp.array(dtype=wp.int32),
+    cval: wp.array(dtype=wp.float64),
+):
+    """The whole Jacobi-PCG solve, one launch of one thread (CPU only)."""
+    _jacobi_pcg_native(diag, offd, count, col, b, n, dt, x, r, z, p, q, sc, flags, ptr, ccol, cval)
