@@ -158,3 +158,21 @@ def test_spheric10_pressure_probe_on_still_water():
     assert abs(v["p_inside"] - v["p_left"]) <= 0.25 * RHO_G * dx
     depth = 10 * dx
     assert v["p_mid"] == pytest.approx(RHO_G * (depth - 0.0465), rel=0.03)
+
+
+def test_a_tank_moving_at_t0_warns_that_the_liquid_starts_with_it(caplog):
+    """The liquid starts at rest in the tank frame. A plain sine sway (velocity A sigma at t = 0)
+    therefore starts it moving with the tank, not at rest in the earth frame: the run says so.
+    The built-in case's short ramp (ramp_periods = 0.01) starts the tank from rest: no warning."""
+    import logging
+
+    over = ["numerics.spacing=0.015", "numerics.end_time=0.01"]
+    with caplog.at_level(logging.WARNING, logger="warp_isph.runner"):
+        Simulation(Case.load("sway-sloshing", over))
+    assert not [r for r in caplog.records if "moves at t = 0" in r.getMessage()]
+    with caplog.at_level(logging.WARNING, logger="warp_isph.runner"):
+        Simulation(Case.load("sway-sloshing", [*over, "motion.ramp_periods=0"]))
+    msgs = [r.getMessage() for r in caplog.records if "moves at t = 0" in r.getMessage()]
+    assert len(msgs) == 1 and "ramp_periods" in msgs[0]
+    # the speed in the message is A sigma = 5 mm x 3.5317 rad/s
+    assert "0.0177 m/s" in msgs[0]

@@ -134,3 +134,37 @@ def test_cg_paths_agree():
     assert abs(sa["iterations_total"] - sb["iterations_total"]) <= 3
     # both stop at a relative residual of 1e-6; summation order differs -> agree to ~1e-5 relative
     assert np.linalg.norm(pa - pb) / np.linalg.norm(pa) < 1e-4
+
+
+def test_particle_shifting_evens_out_a_disordered_cloud():
+    """Shifting (numerics.shifting, off by default) on a disordered lattice under a uniform
+    velocity: the shifts dr = -A h |u| dt grad C shrink as the cloud evens out (grad C -> 0),
+    never exceed 0.2 spacings, keep the particles in the tank, and leave a uniform velocity
+    field exactly unchanged (the first-order carry-over u += (grad u) dr vanishes)."""
+    import warp as wp
+
+    dx = 0.005
+    model = ModelBuilder(Tank(size=(0.1, 0.1)), dx).fill(0.1).finalize("cpu")
+    solver = SolverISPH(model, SolverConfig(shifting=6.0))
+    state = model.state()
+    nf = model.n_fluid
+    rng = np.random.default_rng(3)
+    x = state.particle_x.numpy()
+    x[:nf, [0, 2]] += rng.uniform(-0.2, 0.2, (nf, 2)) * dx
+    state.particle_x.assign(x)
+    v = np.zeros((model.n, 3), dtype=np.float32)
+    v[:nf, 0] = 0.3
+    state.particle_v.assign(v)
+    solver._last_dt = 2e-3
+    means = []
+    for _ in range(12):
+        solver.build_neighbours(state.particle_x)
+        solver._shifting(state)
+        dr = solver.shift_dr.numpy()[:nf]
+        means.append(float(np.linalg.norm(dr, axis=1).mean()))
+        assert np.linalg.norm(dr, axis=1).max() <= 0.2 * dx * (1 + 1e-5)
+    assert np.array_equal(state.particle_v.numpy(), v)
+    xn = state.particle_x.numpy()[:nf]
+    assert np.all(np.abs(xn[:, 0]) < 0.05) and np.all((xn[:, 2] > 0.0) & (xn[:, 2] < 0.1))
+    assert means[-1] < 0.6 * means[0]
+    wp.synchronize()

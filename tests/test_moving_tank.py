@@ -129,3 +129,27 @@ def test_static_pitch_tilts_gravity_in_the_tank_frame():
     assert force[0] == pytest.approx(mg * math.sin(theta), rel=0.03)
     assert force[2] == pytest.approx(-mg * math.cos(theta), rel=0.01)
     assert math.atan(slope) == pytest.approx(theta, rel=0.06)
+
+
+def test_full_tank_rigid_rotation_pressure_field():
+    """A completely filled closed tank turning at Omega = 6 rad/s about its centre (y axis),
+    the liquid turning with it: the pressure is rho (g_tank . r + Omega^2 |r - c|^2 / 2) + C(t)
+    (validation/rigid_rotation.py). At 5 mm the RMS error, constant removed, is 2.5 % of the
+    field's RMS variation -- the same as the tank at rest (2.6 %) -- and 1.7 % at 2.5 mm; the
+    run passes 70 degrees of tilt, where the upper corner holds the lowest pressure (a fixed
+    pressure pin there went negative and blew the run up). Asserted: error below 4 % at the
+    sampled time after 0.1 s on average (single steps spike to ~12 %: pressure transients of
+    the still-water noise, seen at rest too), no step above 25 %, and the spurious velocity no
+    larger than 1.25x that of the same tank at rest (rotation adds nothing to the noise)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "validation"))
+    import rigid_rotation as rr
+
+    rot = rr.run(DX, t_end=0.35)
+    rest = rr.run(DX, t_end=0.35, omega=0.0)
+    late = rot["series"][rot["series"][:, 0] > 0.1]
+    assert np.all(np.isfinite(late))
+    assert late[:, 1].mean() < 0.04 and late[:, 1].max() < 0.25
+    assert rot["summary"]["velocity_rms_m_s"] <= 1.25 * rest["summary"]["velocity_rms_m_s"]

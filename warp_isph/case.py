@@ -110,6 +110,7 @@ _SOLVER_RANGES: dict[str, dict] = {
     "neighbour_skin": dict(low=0.0, high=2.0, unit="spacings"),
     "max_neighbours": dict(low=0, high=4096),
     "reductions": dict(low=0, high=65536),
+    "shifting": dict(low=0.0, high=20.0),
 }
 
 

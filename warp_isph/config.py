@@ -43,6 +43,14 @@ class SolverConfig:
             front) is still held off it.
         wall_suction: keep negative wall pressures (False: set them to 0,
             so walls push the liquid but never pull it into themselves).
+        liquid_suction: keep negative pressures in the liquid (False: set
+            them to 0 after the solve, walls included). In violent
+            free-surface flow a thin sheet along a wall can be missed by the
+            free-surface test (the wall fills its kernel support); its PPE
+            rows then pull the sheet apart with large negative pressures, and
+            the tensile instability that follows blows the run up. Clamping
+            is the usual cure in free-surface ISPH; it is off by default
+            (the seed's method) and on in the ``spheric-10`` case.
         surface_correction: free-surface particles take their pressure
             gradient in kernel-gradient-corrected form (see
             :func:`warp_isph.kernels.step.correct`); False keeps (17) for all.
@@ -72,6 +80,10 @@ class SolverConfig:
         max_neighbours: width of the neighbour list (0 = from the lattice).
         reductions: chunks of the deterministic reductions (0 = 1 on the CPU,
             1024 on CUDA).
+        shifting: coefficient A of the particle shifting after each step,
+            dr = -A h |u| dt grad C (Lind et al. 2012, Skillen et al. 2013;
+            :mod:`warp_isph.kernels.shifting`); 0 = off (the seed's method).
+            Typical 1-6; at most 0.2 spacings per step.
     """
 
     kernel: str = "cubic"
@@ -81,6 +93,7 @@ class SolverConfig:
     free_surface_threshold: float | None = None
     wall_threshold: float | None = None
     wall_suction: bool = False
+    liquid_suction: bool = True
     surface_correction: bool = False
     position_update: str = "trapezoidal"
     predictor_theta: float = 0.5
@@ -97,6 +110,7 @@ class SolverConfig:
     neighbour_skin: float = 0.3
     max_neighbours: int = 0
     reductions: int = 0
+    shifting: float = 0.0
 
     def __post_init__(self):
         if self.kernel not in KERNELS:

@@ -118,7 +118,8 @@ class Simulation:
         self.max_volume_change = 0.0
         self.control_time = 0.0
         if self.motion is not None:
-            self.motion.apply(self.control, 0.0)
+            start = self.motion.apply(self.control, 0.0)
+            self._warn_moving_start(start)
         self._health = wp.zeros(_H_SIZE, dtype=wp.int32, device=self.model.device)
         init = np.zeros(_H_SIZE, dtype=np.int32)
         init[_H_FIRST_OUT] = np.iinfo(np.int32).max
@@ -129,6 +130,19 @@ class Simulation:
             floor = case.data["numerics"].get("dt_min", 0.0)
             self.dt_floor = floor if floor > 0.0 else DT_FLOOR_FACTOR * self.solver.stable_dt(self.state,
                                                                                               self.control)
+
+    def _warn_moving_start(self, sample) -> None:
+        """The liquid starts at rest *in the tank frame*: a tank already moving at t = 0 starts
+        it moving with the tank (in the earth frame), not at rest as in an impulsive start."""
+        if sample is None:
+            return
+        scale = max(self.model.spacing, 1e-12)
+        speed = float(np.linalg.norm(sample.vel[:3]))
+        spin = float(np.linalg.norm(sample.vel[3:]))
+        if speed > 1e-9 * scale or spin > 1e-9:
+            log.warning("the tank moves at t = 0 (translation %.3g m/s, rotation %.3g rad/s): the liquid starts "
+                        "at rest relative to the tank, i.e. moving with it; for a start from rest in the earth "
+                        "frame give the motion a ramp (motion.ramp_periods > 0)", speed, spin)
 
     # -- stepping -----------------------------------------------------------
     def _make_volume_probes(self) -> tuple[ProbeSet, float]:

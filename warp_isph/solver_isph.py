@@ -25,12 +25,13 @@ import warp as wp
 
 from .config import SolverConfig
 from .kernels import neighbours as KN
+from .kernels import shifting as KSH
 from .kernels import step as KS
 from .kernels.loads import LOAD_COLUMNS, wall_loads
 from .kernels.reduce import max_difference_partial, max_partials, max_speed_partial
 from .linalg import JacobiPCG, Reducer
 from .model import Control, Model, State
-from .sph import kernel_alpha, kernel_id, lattice_surface_ratios
+from .sph import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
 
 log = logging.getLogger(__name__)
 
@@ -149,6 +150,10 @@ class SolverISPH:
         self._rhs_reduce = Reducer(2, nchunks, dev)
         self._shift = z(wp.float64, 1)
         self._min_partial = z(wp.float64, nchunks)
+        if cfg.shifting > 0.0:
+            self.shift_dr = z(wp.vec3)
+            self.shift_v = z(wp.vec3)
+            self._w_dx = float(kernel_values(cfg.kernel, [dx], h, model.dim)[0])
         self.steps = 0
         self._last_dt = 0.0
         # tank box for the wall-crossing safeguard: the wall surfaces, 0.1 spacing inside
@@ -232,7 +237,21 @@ class SolverISPH:
             ("cg", self._solve),
             ("correction", lambda: self._correct(state_in, state_out)),
             ("loads", lambda: self._loads(state_in, state_out)),
-        ]
+        ] + ([("shifting", lambda: self._shifting(state_out))] if self.config.shifting > 0.0 else [])
+
+    def _shifting(self, state_out: State) -> None:
+        """Particle shifting of the new positions (after the loads: they see the step's cloud)."""
+        m = self.model
+        mass, inv_h, alpha, kind = self._common()
+        coef = self.config.shifting * m.h * self._last_dt
+        wp.launch(KSH.shift_compute, dim=self.n,
+                  inputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho, m.n_fluid,
+                          self.nbr_count, self.nbr_index, self.dirichlet, mass, m.rho_ref, inv_h, alpha, kind,
+                          self._w_dx, coef, 0.2 * m.spacing, self.plane_normal, self._box_lo, self._box_hi,
+                          self._box_axes],
+                  outputs=[self.shift_dr, self.shift_v], device=self.device)
+        wp.launch(KSH.shift_apply, dim=self.n, inputs=[self.shift_dr, self.shift_v, m.n_fluid],
+                  outputs=[state_out.particle_x, state_out.particle_v], device=self.device)
 
     def _neighbours(self, state_in: State, dt: float) -> None:
         self._last_dt = float(dt)
@@ -314,9 +333,11 @@ class SolverISPH:
             wp.launch(KS.pressure_reference, dim=1, inputs=[self._min_partial, self.nchunks, self.pin_value],
                       outputs=[self._shift], device=dev)
             wp.launch(KS.pressure_shift, dim=self.n, inputs=[self.cg.x, self.dirichlet, self._shift], device=dev)
-        if self.config.wall_suction is False and self.model.n_wall > 0:
-            wp.launch(KS.clamp_wall_pressure, dim=self.model.n_wall, inputs=[self.cg.x, self.model.n_fluid],
-                      device=dev)
+        first = self.n if self.config.wall_suction else self.model.n_fluid
+        if self.config.liquid_suction is False and self.pin < 0:
+            first = 0
+        if first < self.n:
+            wp.launch(KS.clamp_pressure, dim=self.n - first, inputs=[self.cg.x, first], device=dev)
 
     def _correct(self, state_in: State, state_out: State) -> None:
         m = self.model

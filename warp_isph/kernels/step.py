@@ -518,10 +518,11 @@ def pressure_shift(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.i
 
 
 @wp.kernel
-def clamp_wall_pressure(p: wp.array(dtype=wp.float64), n_fluid: int):
-    """Wall particles push, never pull: a negative wall pressure (the PPE's
-    answer where liquid drains away from a wall, e.g. a falling surface along it)
-    would suck fluid particles into the wall, so it is set to zero."""
-    i = wp.tid() + n_fluid
+def clamp_pressure(p: wp.array(dtype=wp.float64), first: int):
+    """Particles from ``first`` on push, never pull: a negative pressure is set to zero.
+    Walls (first = n_fluid, the default): the PPE's answer where liquid drains away
+    from a wall, e.g. a falling surface along it, would suck fluid particles into the
+    wall. Liquid too (first = 0, ``liquid_suction = False``)."""
+    i = wp.tid() + first
     if p[i] < wp.float64(0.0):
         p[i] = wp.float64(0.0)

@@ -1,0 +1,101 @@
+"""Particle shifting (optional; off by default): Fickian shifting of Lind et al. (2012)
+with the velocity-scaled diffusion coefficient of Skillen et al. (2013).
+
+Projection ISPH moves particles along streamlines; where streamlines crowd
+(jets along walls, impacts) particles pair up and leave holes, and the PPE
+of such a cloud grows single-particle pressure spikes. Shifting moves each
+fluid particle a little down the gradient of the particle concentration,
+
+    dr_i = -D grad C_i,   D = A h |u_i| dt,
+    grad C_i = sum_j V_j (1 + 0.2 (W_ij / W(dx))^4) grad W_ij
+
+(the bracket is Lind's anti-clumping term), and carries its velocity along
+to first order, u_i += (grad u)_i dr_i. Free-surface particles and those with
+a free-surface neighbour shift only along the surface (the component along
+the colour-function normal is removed), so the surface does not diffuse
+outwards. A shift is at most ``max_shift`` and never leaves the tank box.
+"""
+
+import warp as wp
+
+from .sph import kernel_grad, kernel_w
+
+
+@wp.kernel
+def shift_compute(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    rho: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    dirichlet: wp.array(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    w_dx: float,
+    coef: float,
+    max_shift: float,
+    plane_normal: wp.vec3,
+    box_lo: wp.vec3,
+    box_hi: wp.vec3,
+    box_axes: wp.vec3,
+    dr_out: wp.array(dtype=wp.vec3),
+    v_out: wp.array(dtype=wp.vec3),
+):
+    """coef = A h dt [m s]; w_dx = W(dx); writes the shift and the carried velocity."""
+    i = wp.tid()
+    vi = v[i]
+    dr_out[i] = wp.vec3(0.0, 0.0, 0.0)
+    v_out[i] = vi
+    if i >= n_fluid:
+        return
+    xi = x[i]
+    gc = wp.vec3(0.0, 0.0, 0.0)
+    gn = wp.vec3(0.0, 0.0, 0.0)
+    gu = wp.mat33(0.0)
+    near = dirichlet[i] != 0
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        rij = xi - x[j]
+        r = wp.length(rij)
+        gw = kernel_grad(rij, inv_h, alpha, kind)
+        rho_j = rho_ref
+        if j < n_fluid:
+            rho_j = rho[j]
+            gu += (mass / rho_j) * wp.outer(v[j] - vi, gw)
+            if dirichlet[j] != 0:
+                near = True
+        vol = mass / rho_j
+        wr = kernel_w(r, inv_h, alpha, kind) / w_dx
+        gc += vol * (1.0 + 0.2 * wr * wr * wr * wr) * gw
+        gn += vol * gw
+    gc -= wp.dot(gc, plane_normal) * plane_normal
+    dr = -coef * wp.length(vi) * gc
+    if near:
+        gn -= wp.dot(gn, plane_normal) * plane_normal
+        ln = wp.length(gn)
+        if ln > 0.0:
+            nrm = gn / ln
+            dr -= wp.dot(dr, nrm) * nrm
+    ld = wp.length(dr)
+    if ld > max_shift:
+        dr = dr * (max_shift / ld)
+    xn = xi + dr
+    for c in range(3):
+        if box_axes[c] > 0.0:
+            if xn[c] < box_lo[c] or xn[c] > box_hi[c]:
+                dr[c] = 0.0
+    dr_out[i] = dr
+    v_out[i] = vi + gu @ dr
+
+
+@wp.kernel
+def shift_apply(dr: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3), n_fluid: int,
+                x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    if i < n_fluid:
+        x[i] = x[i] + dr[i]
+        v[i] = v_new[i]
