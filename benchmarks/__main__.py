@@ -254,8 +254,16 @@ def _cold_start(solver, tol: float, dt: float, state_in) -> dict:
         out["density_targets"] = []
         for eps in EPS_TARGETS:
             rtol = eps / (dt * dt * bnorm) if bnorm > 0 else tol
-            out["density_targets"].append({"eps": eps, "relative_tolerance": rtol,
-                                           "warm": solve(x_warm, rtol), "cold": solve(None, rtol)})
+            row = {"eps": eps, "relative_tolerance": rtol, "warm": solve(x_warm, rtol), "cold": solve(None, rtol)}
+            if getattr(cg, "path", None) == "native":
+                # the symmetric Gauss-Seidel preconditioner (numerics.ppe_preconditioner = "sgs"), warm
+                pre = cg.preconditioner
+                cg.preconditioner = "sgs"
+                try:
+                    row["warm_sgs"] = solve(x_warm, rtol)
+                finally:
+                    cg.preconditioner = pre
+            out["density_targets"].append(row)
     finally:
         cg.x.assign(x_sol)
         cg.flags.assign(flags0)
@@ -623,13 +631,15 @@ def print_tables(report: dict, file=sys.stdout) -> None:
         p("CG iterations on the last step's PPE, the solver's Jacobi CG: warm start (previous pressure, as the step")
         p("does) vs cold start (p = 0); r0 = initial relative residual; cold stopped at the warm solve's final")
         p("relative residual (same density error, eps = dt^2 |r|); then at density-error targets eps")
-        p("(tol = eps / (dt^2 ||b||)), iterations warm/cold:")
+        p("(tol = eps / (dt^2 ||b||)), iterations warm/cold[/warm with the SGS preconditioner, CPU]:")
         p(f"{'dim':>3s} {'case':11s} {'N_fluid':>8s} {'r0 warm':>8s} {'warm':>5s} {'cold':>5s} {'ratio':>5s}"
           f" {'eps warm':>9s} " + " ".join(f"{'eps=' + format(e, 'g'):>11s}" for e in EPS_TARGETS))
         for r in colds:
             c = r["cold"]
             cs = c["cold_same_residual"]
-            tg = " ".join(f"{t['warm']['iterations']:>5d}/{t['cold']['iterations']:<5d}" for t in c.get("density_targets", []))
+            tg = " ".join(f"{t['warm']['iterations']:>4d}/{t['cold']['iterations']:<4d}"
+                          + (f"/{t['warm_sgs']['iterations']:<4d}" if "warm_sgs" in t else "")
+                          for t in c.get("density_targets", []))
             p(f"{r['dim']:>3d} {r['case']:11s} {r['n_fluid']:>8d} {c['warm_initial']['relative_residual']:>8.1e}"
               f" {c['warm_iterations']:>5d} {cs['iterations']:>5d} {_f(c['cold_over_warm'], '{:.2f}'):>5s}"
               f" {c['warm_density_error_max']:>9.1e} {tg}")

@@ -168,3 +168,22 @@ def test_particle_shifting_evens_out_a_disordered_cloud():
     assert np.all(np.abs(xn[:, 0]) < 0.05) and np.all((xn[:, 2] > 0.0) & (xn[:, 2] < 0.1))
     assert means[-1] < 0.6 * means[0]
     wp.synchronize()
+
+
+def test_sgs_preconditioner_same_pressure_fewer_iterations():
+    """numerics.ppe_preconditioner = "sgs" (CPU): the same steps give the same pressure as the
+    Jacobi CG to the solve's tolerance, with at least 1.5x fewer CG iterations (measured 2.2x
+    at 44k particles; symmetric Gauss-Seidel on a Poisson-type matrix)."""
+    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.002).fill(0.05).finalize("cpu")
+    out = []
+    for pre in ("jacobi", "sgs"):
+        solver = SolverISPH(model, SolverConfig(ppe_preconditioner=pre, ppe_density_tolerance=0.0))
+        s0, s1, ctl = model.state(), model.state(), model.control()
+        for _ in range(3):
+            solver.step(s0, s1, ctl, 1e-3)
+            s0, s1 = s1, s0
+        out.append((s0.particle_p.numpy().astype(np.float64), solver.stats()))
+    (pj, sj), (ps, ss) = out
+    assert sj["failures"] == ss["failures"] == 0
+    assert np.linalg.norm(pj - ps) / np.linalg.norm(pj) < 1e-4
+    assert ss["iterations_total"] * 1.5 <= sj["iterations_total"]

@@ -11,8 +11,9 @@ from .sph import KERNELS
 FREE_SURFACE_CRITERIA = ("density", "divergence")
 PPE_SOURCES = ("density", "divergence", "mixed")
 POSITION_UPDATES = ("trapezoidal", "symplectic")
+PRECONDITIONERS = ("jacobi", "sgs")
 CHOICES = {"kernel": KERNELS, "ppe_source": PPE_SOURCES, "free_surface": FREE_SURFACE_CRITERIA,
-           "position_update": POSITION_UPDATES}
+           "position_update": POSITION_UPDATES, "ppe_preconditioner": PRECONDITIONERS}
 
 
 @dataclass(kw_only=True)
@@ -71,6 +72,11 @@ class SolverConfig:
             (the relative 1e-6 alone corresponds to ~1e-8, below float32's
             density resolution).
         ppe_max_iterations: CG iteration limit; reaching it counts as a failure.
+        ppe_preconditioner: ``"jacobi"`` (default, every device) or ``"sgs"``,
+            symmetric Gauss-Seidel (D + L) D^-1 (D + U), CPU only (sequential):
+            about 2.2x fewer iterations at about the same time per solve
+            (each iteration costs two triangular sweeps more), measured on
+            the 2D hydrostatic tank at 44k particles.
         cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max.
         viscous_dt_factor: alpha of eq. (26), dt <= alpha l0^2 / nu.
         force_dt_factor: dt <= factor * sqrt(h / |f|_max) (body-force limit).
@@ -103,6 +109,7 @@ class SolverConfig:
     ppe_tolerance: float = 1.0e-6
     ppe_density_tolerance: float = 1.0e-5
     ppe_max_iterations: int = 2000
+    ppe_preconditioner: str = "jacobi"
     cfl: float = 0.1
     viscous_dt_factor: float = 0.1
     force_dt_factor: float = 0.1
@@ -122,6 +129,9 @@ class SolverConfig:
         if self.position_update not in POSITION_UPDATES:
             raise CaseError(f"position_update = {self.position_update!r} is not known; "
                             f"allowed: {', '.join(POSITION_UPDATES)}")
+        if self.ppe_preconditioner not in PRECONDITIONERS:
+            raise CaseError(f"ppe_preconditioner = {self.ppe_preconditioner!r} is not known; "
+                            f"allowed: {', '.join(PRECONDITIONERS)}")
         if self.free_surface not in FREE_SURFACE_CRITERIA:
             raise CaseError(f"free_surface = {self.free_surface!r} is not known; "
                             f"allowed: {', '.join(FREE_SURFACE_CRITERIA)}")

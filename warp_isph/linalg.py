@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .config import PRECONDITIONERS
 from .kernels import cg as K
 from .kernels.cg_cpu import cg_solve_native
 from .kernels.reduce import sum_partials, sum_rows_partial
@@ -50,7 +51,7 @@ class JacobiPCG:
 
     def __init__(self, n: int, nchunks: int, device, tolerance: float, max_iterations: int,
                  path: str | None = None, density_tolerance: float = 0.0, dt: wp.array | None = None,
-                 capacity: int = 0):
+                 capacity: int = 0, preconditioner: str = "jacobi"):
         """``capacity``: the matrix's off-diagonal slots (offd.size); the native path's packed
         rows are allocated here when it is given, else on the first solve."""
         self.n = n
@@ -62,6 +63,11 @@ class JacobiPCG:
         if path != "parallel" and not wp.get_device(device).is_cpu:
             raise ValueError(f"CG path {path!r} is single-threaded and for the CPU only; use 'parallel' on CUDA")
         self.path = path
+        if preconditioner not in PRECONDITIONERS:
+            raise ValueError(f"preconditioner {preconditioner!r} is not known; allowed: {', '.join(PRECONDITIONERS)}")
+        if preconditioner != "jacobi" and path != "native":
+            raise ValueError(f"the {preconditioner!r} preconditioner is sequential: CPU native path only")
+        self.preconditioner = preconditioner
         self._csr = None
         if path == "native" and capacity > 0:
             self._csr_scratch(capacity)
@@ -106,7 +112,8 @@ class JacobiPCG:
         if self.path == "native":
             self._csr_scratch(offd.size)
             wp.launch(cg_solve_native, dim=1, inputs=[diag, offd, count, index, self.b, self.n, self.dt],
-                      outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags, *self._csr],
+                      outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags, *self._csr,
+                               PRECONDITIONERS.index(self.preconditioner)],
                       device=dev)
             return
         if self.path == "serial":
@@ -123,9 +130,10 @@ class JacobiPCG:
 
     def _csr_scratch(self, capacity: int) -> None:
         """Packed-row (CSR) scratch of the native path, allocated on its first solve."""
-        if self._csr is None or self._csr[1].size < capacity:
+        if self._csr is None or self._csr[2].size < capacity:
             dev = self.device
             self._csr = (wp.zeros(self.n + 1, dtype=wp.int32, device=dev),
+                         wp.zeros(self.n, dtype=wp.int32, device=dev),
                          wp.zeros(capacity, dtype=wp.int32, device=dev),
                          wp.zeros(capacity, dtype=wp.float64, device=dev))
 

@@ -24,6 +24,7 @@ import numpy as np
 import warp as wp
 
 from .config import SolverConfig
+from .errors import CaseError
 from .kernels import neighbours as KN
 from .kernels import shifting as KSH
 from .kernels import step as KS
@@ -122,8 +123,12 @@ class SolverISPH:
         self.load_rows = z(wp.float64, (n, LOAD_COLUMNS))
         self.load_reduce = Reducer(LOAD_COLUMNS, nchunks, dev)
         self.nchunks = nchunks
+        if cfg.ppe_preconditioner != "jacobi" and not wp.get_device(dev).is_cpu:
+            raise CaseError(f"ppe_preconditioner = {cfg.ppe_preconditioner!r} is sequential and runs on the CPU "
+                            "only; use 'jacobi' on CUDA")
         self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations,
-                            density_tolerance=cfg.ppe_density_tolerance, dt=self.dt, capacity=self.offd.size)
+                            density_tolerance=cfg.ppe_density_tolerance, dt=self.dt, capacity=self.offd.size,
+                            preconditioner=cfg.ppe_preconditioner)
         normal = np.zeros(3, dtype=np.float32)
         if model.dim == 2:
             normal[1 if model.tank.plane == "xz" else 0] = 1.0

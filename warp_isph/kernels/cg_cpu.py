@@ -40,12 +40,14 @@ double* P = p.data;
 double* Q = q.data;
 double* S = sc.data;
 int* F = flags.data;
-
 int* RP = ptr.data;
+int* MID = mid.data;
 int* CC = ccol.data;
 double* CV = cval.data;
+const bool sgs = precond == 1;
 
-double rz = 0.0, rr = 0.0, bb = 0.0;
+// r0 = b - A x0, packing the rows (SGS: the j < i entries first, then j > i)
+double rr = 0.0, bb = 0.0;
 int e0 = 0;
 for (int i = 0; i < nn; ++i) {
     const double* oi = O + (long long)i * w;
@@ -53,20 +55,53 @@ for (int i = 0; i < nn; ++i) {
     double s = D[i] * X[i];
     const int m = cnt[i];
     RP[i] = e0;
-    for (int k = 0; k < m; ++k) {
-        const double v = oi[k];
-        const int j = ci[k];
-        s += v * X[j];
-        CV[e0] = v;
-        CC[e0] = j;
-        ++e0;
+    if (sgs) {
+        for (int k = 0; k < m; ++k) if (ci[k] < i) { CV[e0] = oi[k]; CC[e0] = ci[k]; ++e0; }
+        MID[i] = e0;
+        for (int k = 0; k < m; ++k) if (ci[k] > i) { CV[e0] = oi[k]; CC[e0] = ci[k]; ++e0; }
+        for (int k = RP[i]; k < e0; ++k) s += CV[k] * X[CC[k]];
+    } else {
+        for (int k = 0; k < m; ++k) {
+            const double v = oi[k];
+            const int j = ci[k];
+            s += v * X[j];
+            CV[e0] = v;
+            CC[e0] = j;
+            ++e0;
+        }
+        MID[i] = e0;
     }
     const double ri = B[i] - s;
-    const double zi = ri / D[i];
-    R[i] = ri; Z[i] = zi; P[i] = zi;
-    rz += ri * zi; rr += ri * ri; bb += B[i] * B[i];
+    R[i] = ri;
+    rr += ri * ri; bb += B[i] * B[i];
 }
 RP[nn] = e0;
+
+// z = M^-1 r: Jacobi D^-1, or symmetric Gauss-Seidel (D + L) D^-1 (D + U); returns r.z
+#define WP_ISPH_PRECONDITION(RZ) { \
+    RZ = 0.0; \
+    if (sgs) { \
+        for (int i = 0; i < nn; ++i) { \
+            double t = R[i]; \
+            const int e = MID[i]; \
+            for (int k = RP[i]; k < e; ++k) t -= CV[k] * Z[CC[k]]; \
+            Z[i] = t / D[i]; \
+        } \
+        for (int i = nn - 1; i >= 0; --i) { \
+            double t = 0.0; \
+            const int e = RP[i + 1]; \
+            for (int k = MID[i]; k < e; ++k) t += CV[k] * Z[CC[k]]; \
+            Z[i] -= t / D[i]; \
+            RZ += R[i] * Z[i]; \
+        } \
+    } else { \
+        for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; RZ += R[i] * Z[i]; } \
+    } \
+}
+
+double rz;
+WP_ISPH_PRECONDITION(rz)
+for (int i = 0; i < nn; ++i) P[i] = Z[i];
 const double h = (double)dt.data[0];
 const double e = S[7] / (h * h);
 double bound = S[5] * bb;
@@ -87,18 +122,14 @@ while (!done) {
     }
     double a = 0.0;
     if (pq > 0.0) a = rz / pq;
-    double rz_new = 0.0;
     rr = 0.0;
     for (int i = 0; i < nn; ++i) {
         X[i] += a * P[i];
         const double ri = R[i] - a * Q[i];
-        const double zi = ri / D[i];
-        R[i] = ri; Z[i] = zi;
-        rz_new += ri * zi; rr += ri * ri;
+        R[i] = ri;
+        rr += ri * ri;
     }
-    double beta = 0.0;
-    if (rz != 0.0) beta = rz_new / rz;
-    rz = rz_new;
+    double rz_new;
     it += 1;
     if (rr <= bound) {
         done = true;
@@ -106,9 +137,14 @@ while (!done) {
         done = true;
         F[6] += 1;
     } else {
+        WP_ISPH_PRECONDITION(rz_new)
+        double beta = 0.0;
+        if (rz != 0.0) beta = rz_new / rz;
+        rz = rz_new;
         for (int i = 0; i < nn; ++i) P[i] = Z[i] + beta * P[i];
     }
 }
+#undef WP_ISPH_PRECONDITION
 S[0] = rz; S[3] = rr; S[4] = bb;
 F[1] = it; F[0] = 1; F[3] = 0;
 F[4] += it;
@@ -134,8 +170,10 @@ def _jacobi_pcg_native(
     sc: wp.array(dtype=wp.float64),
     flags: wp.array(dtype=wp.int32),
     ptr: wp.array(dtype=wp.int32),
+    mid: wp.array(dtype=wp.int32),
     ccol: wp.array(dtype=wp.int32),
     cval: wp.array(dtype=wp.float64),
+    precond: int,
 ): ...
 
 
@@ -156,8 +194,10 @@ def cg_solve_native(
     sc: wp.array(dtype=wp.float64),
     flags: wp.array(dtype=wp.int32),
     ptr: wp.array(dtype=wp.int32),
+    mid: wp.array(dtype=wp.int32),
     ccol: wp.array(dtype=wp.int32),
     cval: wp.array(dtype=wp.float64),
+    precond: int,
 ):
-    """The whole Jacobi-PCG solve, one launch of one thread (CPU only)."""
-    _jacobi_pcg_native(diag, offd, count, col, b, n, dt, x, r, z, p, q, sc, flags, ptr, ccol, cval)
+    """The whole PCG solve, one launch of one thread (CPU only); precond 0 Jacobi, 1 SGS."""
+    _jacobi_pcg_native(diag, offd, count, col, b, n, dt, x, r, z, p, q, sc, flags, ptr, mid, ccol, cval, precond)
