@@ -528,14 +528,15 @@ def exponents(results: list[dict]) -> list[dict]:
         groups.setdefault((r["code"], r["dim"], r["case"]), []).append(r)
     for (code, dim, case), rs in sorted(groups.items()):
         rs = sorted(rs, key=lambda r: r["n"])
-        ns = [r["n"] for r in rs]
-        row = {"code": code, "dim": dim, "case": case, "n": ns}
-        for c in COLUMNS:
-            row[c] = fit_exponent(ns, [r["ms"][c] for r in rs])
-        row["step"] = fit_exponent(ns, [r["step_ms"] for r in rs])
-        row["cg_iterations"] = fit_exponent(ns, [r["cg_iterations"] for r in rs])
-        row["cg_ms_per_iteration"] = fit_exponent(ns, [r["cg_ms_per_iteration"] for r in rs])
-        out.append(row)
+        for against in ("n", "n_fluid"):
+            ns = [r[against] for r in rs]
+            row = {"code": code, "dim": dim, "case": case, "against": against, "n": ns}
+            for c in COLUMNS:
+                row[c] = fit_exponent(ns, [r["ms"][c] for r in rs])
+            row["step"] = fit_exponent(ns, [r["step_ms"] for r in rs])
+            row["cg_iterations"] = fit_exponent(ns, [r["cg_iterations"] for r in rs])
+            row["cg_ms_per_iteration"] = fit_exponent(ns, [r["cg_ms_per_iteration"] for r in rs])
+            out.append(row)
     return out
 
 
@@ -617,11 +618,13 @@ def print_tables(report: dict, file=sys.stdout) -> None:
               f" {r['cg_iterations_baseline']:>6.1f}  {ph}")
     if report["exponents"]:
         p("")
-        p("fitted exponent b of ms ~ N^b (N = all particles, least squares over the sizes run):")
-        p(f"{'code':8s} {'dim':>3s} {'case':11s} " + " ".join(f"{c[:8]:>8s}" for c in COLUMNS)
+        p("fitted exponent b of ms ~ N^b (least squares over the sizes run), N = all particles (N) or the")
+        p("fluid particles (Nf: the predictor and correction loop over the fluid; the wall share falls with N):")
+        p(f"{'code':8s} {'dim':>3s} {'case':11s} {'N':>2s} " + " ".join(f"{c[:8]:>8s}" for c in COLUMNS)
           + f" {'step':>6s} {'CG it':>6s} {'ms/it':>6s}")
         for e in report["exponents"]:
-            p(f"{e['code']:8s} {e['dim']:>3d} {e['case']:11s} "
+            against = "Nf" if e.get("against") == "n_fluid" else "N"
+            p(f"{e['code']:8s} {e['dim']:>3d} {e['case']:11s} {against:>2s} "
               + " ".join(f"{_f(e[c], '{:.2f}'):>8s}" for c in COLUMNS)
               + f" {_f(e['step'], '{:.2f}'):>6s} {_f(e['cg_iterations'], '{:.2f}'):>6s}"
               f" {_f(e['cg_ms_per_iteration'], '{:.2f}'):>6s}")
