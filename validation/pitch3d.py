@@ -111,12 +111,17 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--spacing", type=float, default=None, help="particle spacing [m] (default: the case's)")
     p.add_argument("--reuse", action="store_true")
+    p.add_argument("--set", dest="extra", action="append", default=[], metavar="KEY=VALUE",
+                   help="extra case override (repeatable), e.g. numerics.kernel=\"wendland\"")
+    p.add_argument("--tag", default="", help="suffix of the run folder and the result JSON (with --set)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     _runs.quiet_warp()
     t0 = time.perf_counter()
-    over = [] if args.spacing is None else [f"numerics.spacing={args.spacing}"]
+    over = ([] if args.spacing is None else [f"numerics.spacing={args.spacing}"]) + args.extra
     name = "pitch-3d" if args.spacing is None else f"pitch-3d-{args.spacing:g}"
+    if args.tag:
+        name += f"-{args.tag}"
     out, summ, wall = _runs.run("pitch-3d", over, name, args.reuse)
     pr = _runs.read_csv(out / "probes.csv")
     ref = {n: _runs.read_ref(_runs.REF / f"akyildiz_unal2006_{n.lower()}.csv") for n in PROBES}
@@ -147,8 +152,9 @@ def main(argv=None) -> int:
     result["lattice_fill_m"] = float(np.ceil(FILL / dx - 0.5 - 1e-12) * dx)
     result["passed"] = bool(all(res[n]["pass"] for n in PROBES))
     result["script_wall_time_s"] = time.perf_counter() - t0
-    path = _runs.write_json("pitch3d", result)
-    figure(pr["time"], pr, ref, res, summ["spacing_m"], _runs.RESULTS / "pitch3d.png")
+    result["overrides"] = over
+    path = _runs.write_json("pitch3d" + (f"_{args.tag}" if args.tag else ""), result)
+    figure(pr["time"], pr, ref, res, summ["spacing_m"], _runs.RESULTS / ("pitch3d" + (f"_{args.tag}" if args.tag else "") + ".png"))
     log.info("wrote %s; passed = %s", path, result["passed"])
     return 0 if result["passed"] else 1
 
