@@ -71,7 +71,7 @@ class ProbeSet:
         out: dict[str, float] = {}
         if self.waves:
             wp.launch(KP.colour_samples, dim=(len(self.waves), self.n_samples),
-                      inputs=[s.grid.id, state.particle_x, state.particle_rho, m.n_fluid, m.particle_mass,
+                      inputs=[s.grid.id, state.particle_x, m.rho_ref, m.n_fluid, m.particle_mass,
                               s.inv_h, s.alpha, s.kind, self._base, wp.vec3(0.0, 0.0, 1.0), self.dz],
                       outputs=[self._samples], device=m.device)
             wp.launch(KP.surface_from_samples, dim=len(self.waves),

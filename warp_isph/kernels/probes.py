@@ -9,7 +9,7 @@ from .sph import kernel_w
 def colour_samples(
     grid: wp.uint64,
     x: wp.array(dtype=wp.vec3),
-    rho: wp.array(dtype=float),
+    rho_ref: float,
     n_fluid: int,
     mass: float,
     inv_h: float,
@@ -20,7 +20,13 @@ def colour_samples(
     dz: float,
     out: wp.array2d(dtype=float),
 ):
-    """Liquid colour function c = sum_j m_j/rho_j W at sample s of probe line p."""
+    """Liquid colour function c = sum_j V_j W at sample s of probe line p.
+
+    V_j = m / rho_ref, the particle's volume in the incompressible liquid.
+    With the summation density, m / rho_j, the particles at the surface (whose summation density
+    is cut by it to ~0.7 rho_ref) count ~1.4x their volume and lift the
+    c = 1/2 crossing by about a third of a spacing after the first step.
+    """
     p, s = wp.tid()
     q = base[p] + up * (dz * float(s))
     radius = 2.0 / inv_h
@@ -29,7 +35,7 @@ def colour_samples(
     j = int(0)
     while wp.hash_grid_query_next(query, j):
         if j < n_fluid:
-            c += mass / rho[j] * kernel_w(wp.length(q - x[j]), inv_h, alpha, kind)
+            c += mass / rho_ref * kernel_w(wp.length(q - x[j]), inv_h, alpha, kind)
     out[p, s] = c
 
 
