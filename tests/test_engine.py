@@ -72,6 +72,17 @@ def test_no_particle_inside_a_wall_and_surface_flags_on_top(still_2d):
     assert np.all(x[flags, 2] > model.still_water_level - 3.0 * model.spacing)
 
 
+def test_wave_probes_read_still_water_level_after_steps(still_2d):
+    """After 0.6 s of still water the wave probes read the still-water level (z = 0.05 m)
+    within 0.1 spacing. The colour function counts each particle with its volume m/rho_ref;
+    with the summation density m/rho_j (cut to ~0.7 rho_ref at the surface) it read about
+    +0.3 spacing high, which showed up as a spurious 'volume change'."""
+    model, solver, state, _ = still_2d
+    probes = ProbeSet(solver, [WaveProbe(f"p{k}", (x,)) for k, x in enumerate((-0.03, 0.0, 0.03))])
+    eta = np.array(list(probes.evaluate(state).values()))
+    assert np.all(np.abs(eta) < 0.1 * model.spacing), eta
+
+
 def test_hydrostatic_3d_force():
     # 3D at 4 mm: 15 x 10 particles over the floor, 12 over the depth (at 6 across, the
     # bottom corners' fluid sinks into the corner: too coarse for a 3D corner)
