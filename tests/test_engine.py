@@ -198,3 +198,28 @@ def test_sgs_preconditioner_same_pressure_fewer_iterations():
     assert sj["failures"] == ss["failures"] == 0
     assert np.linalg.norm(pj - ps) / np.linalg.norm(pj) < 1e-4
     assert ss["iterations_total"] * 1.5 <= sj["iterations_total"]
+
+
+def test_neumann_wall_pressure_holds_still_water_off_the_walls():
+    """numerics.wall_pressure = "neumann": the wall rows' source is the PPE operator applied to
+    the body-force pressure field, so the wall pressure continues the liquid's hydrostatics
+    (dp/dn = rho g.n) instead of falling below it at the walls (measured with the seed's wall
+    rows at 5 mm: side walls 3-9 % low, floor layers 2-16 % low). Still water then stays off
+    the walls without the wall-crossing safeguard (0 corrections against hundreds) and the
+    vertical force equals the weight within 0.5 %."""
+    out = {}
+    for wall in ("seed", "neumann"):
+        model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004, viscosity=2e-4).fill(0.05).finalize("cpu")
+        solver = SolverISPH(model, SolverConfig(wall_pressure=wall))
+        s0, s1, ctl = model.state(), model.state(), model.control()
+        t, fz = 0.0, []
+        while t < 0.5:
+            dt = solver.stable_dt(s0, ctl)
+            solver.step(s0, s1, ctl, dt)
+            s0, s1 = s1, s0
+            t += dt
+            if t > 0.25:
+                fz.append(solver.loads().force[2])
+        out[wall] = (float(np.mean(fz)) / (-model.liquid_mass * G), solver.stats()["wall_crossings"])
+    assert abs(out["neumann"][0] - 1.0) < 0.005
+    assert out["neumann"][1] <= 0.05 * out["seed"][1] and out["seed"][1] > 50

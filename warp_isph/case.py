@@ -159,7 +159,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "dt": Key("float", 0.0, low=0.0, unit="s", doc="fixed time step; 0 = adaptive, eqs. (25)-(26)"),
         "dt_min": Key("float", 0.0, low=0.0, unit="s",
                       doc="floor of the adaptive time step: below it the run fails; 0 = 1e-3 x the first step's"),
-        "h_factor": Key("float", 1.7, low=1.0, high=2.0, doc="h / spacing"),
+        "h_factor": Key("float", 1.7, low=1.0, high=3.0, doc="h / spacing"),
         **_solver_keys(),
     },
     "output": {

@@ -12,8 +12,10 @@ FREE_SURFACE_CRITERIA = ("density", "divergence")
 PPE_SOURCES = ("density", "divergence", "mixed")
 POSITION_UPDATES = ("trapezoidal", "symplectic")
 PRECONDITIONERS = ("jacobi", "sgs")
+WALL_PRESSURES = ("seed", "neumann")
 CHOICES = {"kernel": KERNELS, "ppe_source": PPE_SOURCES, "free_surface": FREE_SURFACE_CRITERIA,
-           "position_update": POSITION_UPDATES, "ppe_preconditioner": PRECONDITIONERS}
+           "position_update": POSITION_UPDATES, "ppe_preconditioner": PRECONDITIONERS,
+           "wall_pressure": WALL_PRESSURES}
 
 
 @dataclass(kw_only=True)
@@ -52,6 +54,12 @@ class SolverConfig:
             the tensile instability that follows blows the run up. Clamping
             is the usual cure in free-surface ISPH; it is off by default
             (the seed's method) and on in the ``spheric-10`` case.
+        wall_pressure: the wall particles' PPE rows. ``"seed"``: the same
+            source as the liquid (their density and velocity divergence), as
+            in the seed. ``"neumann"``: the source is the PPE operator applied
+            to the body-force pressure field, so the wall pressure continues
+            the liquid's with dp/dn = rho f.n (see
+            :func:`warp_isph.kernels.step.assemble_ppe`).
         surface_correction: free-surface particles take their pressure
             gradient in kernel-gradient-corrected form (see
             :func:`warp_isph.kernels.step.correct`); False keeps (17) for all.
@@ -100,6 +108,7 @@ class SolverConfig:
     wall_threshold: float | None = None
     wall_suction: bool = False
     liquid_suction: bool = True
+    wall_pressure: str = "seed"
     surface_correction: bool = False
     position_update: str = "trapezoidal"
     predictor_theta: float = 0.5
@@ -132,6 +141,9 @@ class SolverConfig:
         if self.ppe_preconditioner not in PRECONDITIONERS:
             raise CaseError(f"ppe_preconditioner = {self.ppe_preconditioner!r} is not known; "
                             f"allowed: {', '.join(PRECONDITIONERS)}")
+        if self.wall_pressure not in WALL_PRESSURES:
+            raise CaseError(f"wall_pressure = {self.wall_pressure!r} is not known; "
+                            f"allowed: {', '.join(WALL_PRESSURES)}")
         if self.free_surface not in FREE_SURFACE_CRITERIA:
             raise CaseError(f"free_surface = {self.free_surface!r} is not known; "
                             f"allowed: {', '.join(FREE_SURFACE_CRITERIA)}")

@@ -238,7 +238,7 @@ class SolverISPH:
             ("neighbours", lambda: self._neighbours(state_in, dt)),
             ("predictor", lambda: self._predict(state_in, control)),
             ("density", lambda: self._density(control)),
-            ("ppe_assembly", lambda: self._assemble(state_in)),
+            ("ppe_assembly", lambda: self._assemble(state_in, control)),
             ("cg", self._solve),
             ("correction", lambda: self._correct(state_in, state_out)),
             ("loads", lambda: self._loads(state_in, state_out)),
@@ -304,13 +304,14 @@ class SolverISPH:
                           control.frame],
                   outputs=[self.p_dir], device=dev)
 
-    def _assemble(self, state_in: State) -> None:
+    def _assemble(self, state_in: State, control: Control) -> None:
         m = self.model
         mass, inv_h, alpha, kind = self._common()
         wp.launch(KS.assemble_ppe, dim=self.n,
                   inputs=[self.x_star, self.rho_star, m.n_fluid, self.nbr_count, self.nbr_index, self.dirichlet,
                           self.p_dir, state_in.particle_p, self.rho_rest, self.div_v, self._w_div, self._w_rho,
-                          self._rho_near, mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt],
+                          self._rho_near, mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt,
+                          int(self.config.wall_pressure == "neumann"), control.frame],
                   outputs=[self.diag, self.offd, self.ppe_count, self.ppe_col, self.cg.b, self.cg.x],
                   device=self.device)
 

@@ -296,6 +296,8 @@ def assemble_ppe(
     kind: int,
     eta2: float,
     dt: wp.array(dtype=float),
+    wall_neumann: int,
+    frame: wp.array(dtype=FrameMotion),
     diag: wp.array(dtype=wp.float64),
     offd: wp.array2d(dtype=wp.float64),
     ppe_count: wp.array(dtype=wp.int32),
@@ -324,6 +326,13 @@ def assemble_ppe(
     a compression (rho* > rho_rest) in the density term: their summation
     density is cut by the surface, which would otherwise read as suction.
     Dirichlet rows: identity with b = p_dir (see :func:`surface_pressure`).
+    With ``wall_neumann`` = 1 a wall row's source is instead the same
+    operator applied to the body-force pressure field,
+        b_w = sum_j w_wj rho_ref f((r_w + r_j)/2) . (r_w - r_j),
+    f the body force of the frame (gravity and frame inertia), so the wall
+    pressure continues the liquid's with the gradient rho f across the wall
+    (dp/dn = rho f.n; a hydrostatic field solves the wall rows exactly,
+    cut supports included).
     Wall particles out of the problem (flag 4) are left out of every row.
     """
     i = wp.tid()
@@ -340,6 +349,8 @@ def assemble_ppe(
     bd = float(0.0)
     near = float(1.0)
     m = int(0)
+    neumann = wall_neumann != 0 and i >= n_fluid
+    bn = float(0.0)
     for k in range(count):
         j = nbr_index[i, k]
         if dirichlet[j] == 4:
@@ -349,6 +360,8 @@ def assemble_ppe(
         if w == 0.0:
             continue
         d += w
+        if neumann:
+            bn += w * wp.dot(body_force(frame[0], 0.5 * (xi + x[j]), wp.vec3(0.0, 0.0, 0.0)), rij)
         if dirichlet[j] != 0:
             bd += w * p_dir[j]
             if j < n_fluid and w > 0.0:
@@ -364,6 +377,8 @@ def assemble_ppe(
     if near < 1.0:
         drho = wp.max(drho, 0.0)
     src = -w_div * div_v[i] / h + w_rho * drho / (rho_ref * h * h)
+    if neumann:
+        src = rho_ref * bn
     rhs[i] = wp.float64(src + bd)
     x0[i] = wp.float64(p_prev[i])
 
