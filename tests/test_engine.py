@@ -223,3 +223,22 @@ def test_neumann_wall_pressure_holds_still_water_off_the_walls():
         out[wall] = (float(np.mean(fz)) / (-model.liquid_mass * G), solver.stats()["wall_crossings"])
     assert abs(out["neumann"][0] - 1.0) < 0.005
     assert out["neumann"][1] <= 0.05 * out["seed"][1] and out["seed"][1] > 50
+
+
+def test_spacing_round_off_neither_drops_a_column_nor_warns(caplog):
+    """A spacing given to a few digits (0.46 m / 12 = 0.0383333... m as 0.0383333 or
+    0.0383334) makes the same 12-column lattice without the 'not a whole number' warning;
+    a spacing that truly does not fit (0.039 m: 11.8 spacings) keeps 11 columns and warns."""
+    import logging
+
+    from warp_isph.builder import whole_cells
+
+    assert whole_cells(0.46, 0.0383333) == whole_cells(0.46, 0.0383334) == 12
+    assert whole_cells(0.46, 0.039) == 11
+    for dx, warns in ((0.0383334, False), (0.039, True)):
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="warp_isph.builder"):
+            model = ModelBuilder(Tank(size=(0.46, 0.3)), dx).fill(0.1).finalize("cpu")
+        x = model.initial_x[: model.n_fluid, 0]
+        assert len(np.unique(np.round(x / dx, 3))) == whole_cells(0.46, dx)
+        assert any("not a whole number" in r.getMessage() for r in caplog.records) == warns

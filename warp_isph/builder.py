@@ -18,9 +18,21 @@ log = logging.getLogger(__name__)
 SurfaceFn = Callable[[np.ndarray], np.ndarray]
 
 
+# a length within this many spacings of a whole number counts as that number: spacings
+# given to a few digits (0.0383333 m for 0.46 m / 12) must neither drop a column nor warn
+WHOLE_TOLERANCE = 1e-3
+
+
+def whole_cells(length: float, dx: float) -> int:
+    """Lattice cells of spacing dx that fit in ``length`` (round-off of the spacing forgiven)."""
+    n = length / dx
+    r = round(n)
+    return int(r) if abs(n - r) <= WHOLE_TOLERANCE else int(math.floor(n))
+
+
 def _axis_cells(length: float, dx: float) -> np.ndarray:
     """Cell centres of a lattice of spacing dx centred in [-L/2, L/2]."""
-    n = int(math.floor(length / dx + 1e-9))
+    n = whole_cells(length, dx)
     start = -0.5 * n * dx + 0.5 * dx
     return start + dx * np.arange(n)
 
@@ -111,7 +123,7 @@ class ModelBuilder:
     def _full_tank(self) -> np.ndarray:
         """The fluid lattice of a completely filled tank (for the walls' rest density)."""
         axes = self._horizontal_lattice()
-        nz = int(math.floor(self.tank.height / self.dx + 1e-9))
+        nz = whole_cells(self.tank.height, self.dx)
         grids = np.meshgrid(*axes, (np.arange(nz) + 0.5) * self.dx, indexing="ij")
         pts = np.stack([g.ravel() for g in grids], axis=1)
         return self._embed(pts[:, :-1], pts[:, -1])
@@ -120,7 +132,7 @@ class ModelBuilder:
         nl = self.layers
         H = self.tank.height
         axes = self._horizontal_lattice(extra_layers=nl)
-        nz = int(math.floor(H / self.dx + 1e-9))
+        nz = whole_cells(H, self.dx)
         z_in = (np.arange(nz) + 0.5) * self.dx
         k = np.arange(1, nl + 1) - 0.5
         z_parts = [-k[::-1] * self.dx, z_in]
@@ -131,7 +143,7 @@ class ModelBuilder:
         pts = np.stack([g.ravel() for g in grids], axis=1)
         inside = (pts[:, -1] > 0.0) & (pts[:, -1] < nz * self.dx)
         for c, length in enumerate(self.tank.size[:-1]):
-            half = 0.5 * self.dx * int(math.floor(length / self.dx + 1e-9))
+            half = 0.5 * self.dx * whole_cells(length, self.dx)
             inside &= np.abs(pts[:, c]) < half
         pts = pts[~inside]
         return self._embed(pts[:, :-1], pts[:, -1])
@@ -148,10 +160,10 @@ class ModelBuilder:
         dev = wp.get_device(device)
         for k, length in enumerate((*self.tank.size[:-1], self.tank.height)):
             n = length / self.dx
-            if abs(n - round(n)) > 1e-6:
+            if abs(n - round(n)) > WHOLE_TOLERANCE:
                 log.log(logging.INFO if k == self.tank.dim - 1 else logging.WARNING,"tank size %g m is not a whole number of spacings (%g m): the walls stand "
                             "at the nearest lattice lines, %g m", length, self.dx,
-                            math.floor(n + 1e-9) * self.dx)
+                            whole_cells(length, self.dx) * self.dx)
         info = {"wall_layers": self.layers, "h": self.h, "lattice_density_ratio": rho_ref / self.rho0}
         log.info("model: %d fluid + %d wall particles, dx = %g m, h = %g m", len(fluid), len(walls), self.dx, self.h)
         return Model(tank=self.tank, spacing=self.dx, h=self.h, rest_density=self.rho0, viscosity=self.nu,
