@@ -665,7 +665,7 @@ class _Run:
     def summary(self, status: str, reason) -> dict:
         sim = self.sim
         m = sim.model
-        st = sim.solver.cg.stats()
+        st = sim.solver.stats()
         session = _time.perf_counter() - self.wall0
         wall = self.wall_before + session
         out = {
@@ -686,6 +686,8 @@ class _Run:
             "fluid_particle_steps_per_s": m.n_fluid * sim.steps / wall if wall > 0 else None,
             "ppe_iterations_mean": st["iterations_mean"],
             "ppe_iterations_max": st["iterations_max"],
+            "ppe_failures": st["failures"],
+            "wall_crossings_safeguarded": st["wall_crossings"],
             "max_density_error": sim.max_density_error,
             "max_volume_change": sim.max_volume_change,
             "device": str(m.device),
