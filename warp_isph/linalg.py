@@ -47,6 +47,9 @@ class JacobiPCG:
       of a native C++ loop (:mod:`warp_isph.kernels.cg_cpu`);
     * ``"serial"``: the same single launch in Warp's kernel language (the
       reference the native path is tested against; 3-4x slower per iteration).
+
+    ``preconditioner``: ``"jacobi"`` (every path) or ``"sgs"``, symmetric
+    Gauss-Seidel (D + L) D^-1 (D + U) (native path only).
     """
 
     def __init__(self, n: int, nchunks: int, device, tolerance: float, max_iterations: int,
@@ -109,6 +112,9 @@ class JacobiPCG:
 
     def solve(self, diag, offd, count, index) -> None:
         dev = self.device
+        if self.preconditioner != "jacobi" and self.path != "native":
+            raise ValueError(f"the {self.preconditioner!r} preconditioner runs on the native CPU path only "
+                             f"(path is {self.path!r})")
         if self.path == "native":
             self._csr_scratch(offd.size)
             wp.launch(cg_solve_native, dim=1, inputs=[diag, offd, count, index, self.b, self.n, self.dt],
