@@ -47,7 +47,7 @@ def write_report(case, sim, history: dict, path) -> dict:
     ax.grid(alpha=0.3)
     ax = axes[1]
     for p in sim.probes.waves:
-        ax.plot(t, 1e3 * np.asarray(history[p.name]), label=f"{p.name} (x = {p.position})")
+        ax.plot(t, 1e3 * np.asarray(history[p.name]), label=f"{p.name} (at {', '.join(f'{c:g}' for c in p.position)} m)")
     if check is not None:
         fit = check["fit"]
         w = 2 * np.pi / fit["period"]
