@@ -176,8 +176,9 @@ class SolverISPH:
         self.ref = wp.vec3(*ref)
 
     def _pressure_pin(self) -> int:
-        """Fluid particle held at p = 0 when the liquid fills a closed tank (-1 otherwise):
-        the one nearest the top of the tank's vertical axis."""
+        """>= 0 when the liquid fills a closed tank (-1 otherwise): the fluid particle nearest
+        the top of the tank's vertical axis. Only the sign is used now (the pressure level is
+        set by the lowest fluid pressure, see :meth:`_solve`); the index is kept for reference."""
         m = self.model
         if not m.tank.closed or m.still_water_level < m.tank.height - 0.5 * m.spacing:
             return -1
