@@ -153,8 +153,9 @@ def main(argv=None) -> int:
     result["passed"] = bool(all(res[n]["pass"] for n in PROBES))
     result["script_wall_time_s"] = time.perf_counter() - t0
     result["overrides"] = over
-    path = _runs.write_json("pitch3d" + (f"_{args.tag}" if args.tag else ""), result)
-    figure(pr["time"], pr, ref, res, summ["spacing_m"], _runs.RESULTS / ("pitch3d" + (f"_{args.tag}" if args.tag else "") + ".png"))
+    stem = "pitch3d" + ("" if args.spacing is None else f"_{1000 * args.spacing:.3g}mm") + (f"_{args.tag}" if args.tag else "")
+    path = _runs.write_json(stem, result)
+    figure(pr["time"], pr, ref, res, summ["spacing_m"], _runs.RESULTS / f"{stem}.png")
     log.info("wrote %s; passed = %s", path, result["passed"])
     return 0 if result["passed"] else 1
 
