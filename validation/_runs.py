@@ -135,3 +135,11 @@ def still_water_probes(case_name: str, overrides: list[str], steps: int = 3) -> 
     for _ in range(steps):
         sim.step(sim.stable_dt())
     return sim.probes.evaluate(sim.state)
+
+
+def add_variant_options(parser) -> None:
+    """``--set KEY=VALUE`` (repeatable, into ``extra``) and ``--tag NAME``: a variant of a
+    validation case, run into its own folder and result file."""
+    parser.add_argument("--set", dest="extra", action="append", default=[], metavar="KEY=VALUE",
+                        help='extra case override (repeatable), e.g. numerics.kernel="wendland"')
+    parser.add_argument("--tag", default="", help="suffix of the run folders and the result file (with --set)")

@@ -111,9 +111,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--spacing", type=float, default=None, help="particle spacing [m] (default: the case's)")
     p.add_argument("--reuse", action="store_true")
-    p.add_argument("--set", dest="extra", action="append", default=[], metavar="KEY=VALUE",
-                   help="extra case override (repeatable), e.g. numerics.kernel=\"wendland\"")
-    p.add_argument("--tag", default="", help="suffix of the run folder and the result JSON (with --set)")
+    _runs.add_variant_options(p)
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     _runs.quiet_warp()

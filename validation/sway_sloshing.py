@@ -339,9 +339,7 @@ def main(argv=None) -> int:
     p.add_argument("--spacing", type=float, default=0.005, help="particle spacing [m] (default: the case's 5 mm)")
     p.add_argument("--reuse", action="store_true", help="analyse completed runs in runs/validation/")
     p.add_argument("--skip-force", action="store_true", help="only the elevation run")
-    p.add_argument("--set", dest="extra", action="append", default=[], metavar="KEY=VALUE",
-                   help="extra case override for both runs (repeatable), e.g. numerics.kernel=\"cubic\"")
-    p.add_argument("--tag", default="", help="suffix of the run folders and the result JSON (with --set)")
+    _runs.add_variant_options(p)
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     _runs.quiet_warp()
