@@ -1,4 +1,4 @@
-"""The CPU fast path of the Jacobi-PCG: the whole solve as one native C++ loop nest.
+"""The CPU fast path of the PCG: the whole solve as one native C++ loop nest.
 
 Warp runs a CPU kernel on one thread, and its generated code for a loop over
 array elements (range iterators, an address computation per access through
@@ -17,9 +17,11 @@ diagonal. The first pass (r0 = b - A x0) also packs the rows into CSR
 scratch arrays (``ptr``, ``ccol``, ``cval``, capacity ``offd.size``): the
 fixed-width rows are ~half empty, and the iterations' products over packed
 rows run ~2x faster (measured: 42k rows x 36 entries of a 77 wide row,
-0.79 ms against 1.53 ms). The entries keep their order, so the arithmetic
-is that of the fixed-width loop. The scalars ``sc`` and ``flags`` are those
-of :mod:`warp_isph.kernels.cg`.
+0.79 ms against 1.53 ms). With the Jacobi preconditioner (``precond`` 0) the
+entries keep their order, so the arithmetic is that of the fixed-width loop;
+the symmetric Gauss-Seidel one (``precond`` 1) packs each row's j < i
+entries before its j > i ones for the two triangular sweeps. The scalars
+``sc`` and ``flags`` are those of :mod:`warp_isph.kernels.cg`.
 """
 
 import warp as wp
@@ -154,7 +156,7 @@ F[7] += 1;
 
 
 @wp.func_native(_SNIPPET)
-def _jacobi_pcg_native(
+def _pcg_native(
     diag: wp.array(dtype=wp.float64),
     offd: wp.array2d(dtype=wp.float64),
     count: wp.array(dtype=wp.int32),
@@ -200,4 +202,4 @@ def cg_solve_native(
     precond: int,
 ):
     """The whole PCG solve, one launch of one thread (CPU only); precond 0 Jacobi, 1 SGS."""
-    _jacobi_pcg_native(diag, offd, count, col, b, n, dt, x, r, z, p, q, sc, flags, ptr, mid, ccol, cval, precond)
+    _pcg_native(diag, offd, count, col, b, n, dt, x, r, z, p, q, sc, flags, ptr, mid, ccol, cval, precond)

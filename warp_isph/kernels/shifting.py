@@ -18,7 +18,7 @@ outwards. A shift is at most ``max_shift`` and never leaves the tank box.
 
 import warp as wp
 
-from .sph import kernel_grad, kernel_w
+from .sph import kernel_grad, kernel_w, pair_density
 
 
 @wp.kernel
@@ -62,13 +62,11 @@ def shift_compute(
         rij = xi - x[j]
         r = wp.length(rij)
         gw = kernel_grad(rij, inv_h, alpha, kind)
-        rho_j = rho_ref
+        vol = mass / pair_density(j, n_fluid, rho, rho_ref)
         if j < n_fluid:
-            rho_j = rho[j]
-            gu += (mass / rho_j) * wp.outer(v[j] - vi, gw)
+            gu += vol * wp.outer(v[j] - vi, gw)
             if dirichlet[j] != 0:
                 near = True
-        vol = mass / rho_j
         wr = kernel_w(r, inv_h, alpha, kind) / w_dx
         gc += vol * (1.0 + 0.2 * wr * wr * wr * wr) * gw
         gn += vol * gw

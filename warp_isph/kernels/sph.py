@@ -73,3 +73,11 @@ def laplacian_weight(rij: wp.vec3, rho_i: float, rho_j: float, m_j: float,
     dwdr = kernel_dwdr(r, inv_h, alpha, kind)
     s = rho_i + rho_j
     return -8.0 * m_j * r * dwdr / (s * s * (r2 + eta2))
+
+
+@wp.func
+def pair_density(j: int, n_fluid: int, rho: wp.array(dtype=float), rho_ref: float) -> float:
+    """Density of particle j in a pairwise term: its own for fluid, rho_ref for a wall."""
+    if j < n_fluid:
+        return rho[j]
+    return rho_ref

@@ -8,15 +8,8 @@ Sums are in gather form: each thread writes only its own particle.
 
 import warp as wp
 
-from .sph import kernel_dwdr, kernel_grad, kernel_w, laplacian_weight
+from .sph import kernel_dwdr, kernel_grad, kernel_w, laplacian_weight, pair_density
 from .types import FrameMotion, body_force
-
-
-@wp.func
-def pair_density(j: int, n_fluid: int, rho: wp.array(dtype=float), rho_ref: float) -> float:
-    if j < n_fluid:
-        return rho[j]
-    return rho_ref
 
 
 @wp.kernel
