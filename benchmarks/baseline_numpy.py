@@ -168,10 +168,11 @@ class BaselineISPH:
         self.second_threshold = second
         self.wall_threshold = cfg.wall_threshold
         # a liquid filling a closed tank: no free surface, no Dirichlet row; the PPE is singular
-        # (constant null space): zero-mean right-hand side, the constant fixed by p(pin) = pin_value
-        self.pin = self._pressure_pin()
-        self.pin_value = model.rho_ref * model.gravity * (model.wall_layers + 0.5) * model.spacing
-        if self.pin >= 0:
+        # (constant null space): zero-mean right-hand side, the constant fixed after the solve by
+        # min over the fluid of p = full_tank_pressure (as the solver)
+        self.full_tank = self._is_full_tank()
+        self.full_tank_pressure = model.rho_ref * model.gravity * (model.wall_layers + 0.5) * model.spacing
+        if self.full_tank:
             self.surface_threshold = self.divergence_threshold = self.wall_threshold = -1.0
             self.second_threshold = 0.0
         self.position_update = 1.0 if getattr(cfg, "position_update", "trapezoidal") == "symplectic" else 0.0
@@ -207,12 +208,9 @@ class BaselineISPH:
             axes[1 if m.tank.plane == "xz" else 0] = False
         return lo, hi, axes
 
-    def _pressure_pin(self) -> int:
+    def _is_full_tank(self) -> bool:
         m = self.model
-        if not m.tank.closed or m.still_water_level < m.tank.height - 0.5 * m.spacing:
-            return -1
-        x = m.initial_x[: m.n_fluid]
-        return int(np.argmin(np.sum((x - np.array([0.0, 0.0, m.tank.height])) ** 2, axis=1)))
+        return bool(m.tank.closed and m.still_water_level >= m.tank.height - 0.5 * m.spacing)
 
     # -- states -------------------------------------------------------------
     def initial_state(self) -> dict:
@@ -374,7 +372,7 @@ class BaselineISPH:
         keep = (~dirr[I]) & (~dj) & (wl != 0.0)
         off = sp.csr_matrix((-wl[keep], (I[keep], J[keep])), shape=(n, n))
         A = (off + sp.diags(diag)).tocsr()
-        if self.pin >= 0:
+        if self.full_tank:
             act = ~dirr
             if act.any():
                 b[act] -= b[act].mean()
@@ -391,11 +389,14 @@ class BaselineISPH:
         M = sp.diags(1.0 / c["diag"])
         p, info = spla.cg(c["A"], c["b"], x0=c["x0"], rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=M,
                           callback=count)
+        if self.full_tank:
+            act = c["dirichlet"] == 0
+            fluid = act.copy()
+            fluid[self.nf:] = False
+            if fluid.any():
+                p[act] += self.full_tank_pressure - p[fluid].min()
         if not self.cfg.wall_suction:
             p[self.nf:] = np.maximum(p[self.nf:], 0.0)     # walls push, never pull (as the solver)
-        if self.pin >= 0:
-            act = c["dirichlet"] == 0
-            p[act] += self.pin_value - p[self.pin]
         c["p"] = p
         c["cg_iterations"] = it[0]
         c["cg_info"] = info

@@ -137,3 +137,19 @@ def test_benchmark_entry_point_smoke(tmp_path):
     assert set(w["ms"]) >= {"neighbours", "predictor", "density", "ppe_assembly", "cg", "correction", "loads"}
     assert w["cold"]["cold_same_residual"]["converged"]
     assert rep["machine"]["cpu_model"]
+
+
+def test_same_pressures_full_tank_tilted():
+    """A completely filled closed tank, tilted 1.2 rad (gravity turned in the tank frame): the
+    singular PPE's free constant is fixed the same way in both codes (the lowest liquid
+    pressure set to the head of the roof layers), so the pressures agree."""
+    from warp_isph.motion import rotation_matrix
+
+    motion = {"rotation": rotation_matrix(0.0, 1.2, 0.0)}
+    model, solver, control, base = _pair(tank=(0.1, 0.1), fill=0.1, motion=motion)
+    assert solver.full_tank and base.full_tank
+    for k, sa, bs in _run(model, solver, control, base, 3):
+        if k in (1, 3):
+            _check_step(solver, sa, bs, base)
+    p = sa.particle_p.numpy()[: model.n_fluid]
+    assert p.min() == pytest.approx(solver.full_tank_pressure, rel=1e-5)

@@ -133,21 +133,21 @@ class SolverISPH:
         if model.dim == 2:
             normal[1 if model.tank.plane == "xz" else 0] = 1.0
         self.plane_normal = wp.vec3(*normal)
-        self.pin = self._pressure_pin()
+        self.full_tank = self._is_full_tank()
         # full tank: the lowest fluid pressure [Pa], the head of the roof's wall layers over
         # the top particle of the upright tank (its outermost roof layer then reads ~0)
-        self.pin_value = model.rho_ref * model.gravity * (model.wall_layers + 0.5) * dx
+        self.full_tank_pressure = model.rho_ref * model.gravity * (model.wall_layers + 0.5) * dx
         self._surface_threshold = cfg.free_surface_threshold or 0.5 * (self._r_top + self._r_second)
         second = cfg.second_layer_threshold
         if second is None:
             second = 0.5 * (self._r_second + 1.0) if cfg.surface_pressure else 0.0
         self._second_threshold = second
         self._wall_threshold = cfg.wall_threshold
-        if self.pin >= 0:
+        if self.full_tank:
             # A completely filled closed tank has no free surface and no Dirichlet row: its PPE
             # is singular (constant null space). The right-hand side is made consistent
             # (zero mean) and the free constant fixed after the solve: min over the fluid of
-            # p = pin_value, a positive head that keeps the pressure positive everywhere.
+            # p = full_tank_pressure, a positive head that keeps the pressure positive everywhere.
             self._surface_threshold = -1.0
             self._second_threshold = 0.0
             self._wall_threshold = -1.0
@@ -175,16 +175,10 @@ class SolverISPH:
         ref = np.asarray(model.tank.reference_point, dtype=np.float32)
         self.ref = wp.vec3(*ref)
 
-    def _pressure_pin(self) -> int:
-        """>= 0 when the liquid fills a closed tank (-1 otherwise): the fluid particle nearest
-        the top of the tank's vertical axis. Only the sign is used now (the pressure level is
-        set by the lowest fluid pressure, see :meth:`_solve`); the index is kept for reference."""
+    def _is_full_tank(self) -> bool:
+        """True when the liquid fills a closed tank (no free surface)."""
         m = self.model
-        if not m.tank.closed or m.still_water_level < m.tank.height - 0.5 * m.spacing:
-            return -1
-        x = m.initial_x[: m.n_fluid]
-        top = np.array([0.0, 0.0, m.tank.height])
-        return int(np.argmin(np.sum((x - top) ** 2, axis=1)))
+        return bool(m.tank.closed and m.still_water_level >= m.tank.height - 0.5 * m.spacing)
 
     def _rest_density(self) -> wp.array:
         """Density of every particle in the resting, completely filled tank.
@@ -289,7 +283,7 @@ class SolverISPH:
             wp.launch(KS.div_position, dim=n,
                       inputs=[self.x_star, self.rho_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind],
                       outputs=[self.surface_measure], device=dev)
-            threshold = self.config.free_surface_threshold * m.dim if self.pin < 0 else -1.0
+            threshold = self.config.free_surface_threshold * m.dim if not self.full_tank else -1.0
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
                   inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, threshold,
@@ -323,25 +317,25 @@ class SolverISPH:
 
     def _solve(self) -> None:
         dev = self.device
-        if self.pin >= 0:
+        if self.full_tank:
             wp.launch(KS.rhs_rows, dim=self.n, inputs=[self.cg.b, self.dirichlet], outputs=[self._rhs_rows],
                       device=dev)
             total = self._rhs_reduce(self._rhs_rows, self.n)
             wp.launch(KS.rhs_remove_mean, dim=self.n, inputs=[self.cg.b, self.dirichlet, total], device=dev)
         self.cg.solve(*self.ppe_matrix())
-        if self.pin >= 0:
-            # the free constant: the lowest fluid pressure is set to pin_value > 0 (a full tank's
+        if self.full_tank:
+            # the free constant: the lowest fluid pressure is set to full_tank_pressure > 0 (a full tank's
             # liquid has no free surface to set its level; negative pressures would make the
             # particles clump -- tensile instability -- wherever the tank's motion puts the lowest
             # pressure, e.g. in the upper corner of a tilted tank)
             wp.launch(KS.min_pressure_partial, dim=self.nchunks,
                       inputs=[self.cg.x, self.dirichlet, self.model.n_fluid, self.nchunks],
                       outputs=[self._min_partial], device=dev)
-            wp.launch(KS.pressure_reference, dim=1, inputs=[self._min_partial, self.nchunks, self.pin_value],
+            wp.launch(KS.pressure_reference, dim=1, inputs=[self._min_partial, self.nchunks, self.full_tank_pressure],
                       outputs=[self._shift], device=dev)
             wp.launch(KS.pressure_shift, dim=self.n, inputs=[self.cg.x, self.dirichlet, self._shift], device=dev)
         first = self.n if self.config.wall_suction else self.model.n_fluid
-        if self.config.liquid_suction is False and self.pin < 0:
+        if self.config.liquid_suction is False and not self.full_tank:
             first = 0
         if first < self.n:
             wp.launch(KS.clamp_pressure, dim=self.n - first, inputs=[self.cg.x, first], device=dev)
