@@ -255,7 +255,7 @@ def _cold_start(solver, tol: float, dt: float, state_in) -> dict:
         for eps in EPS_TARGETS:
             rtol = eps / (dt * dt * bnorm) if bnorm > 0 else tol
             row = {"eps": eps, "relative_tolerance": rtol, "warm": solve(x_warm, rtol), "cold": solve(None, rtol)}
-            if getattr(cg, "path", None) == "native":
+            if cg.path == "native":
                 # the symmetric Gauss-Seidel preconditioner (numerics.ppe_preconditioner = "sgs"), warm
                 pre = cg.preconditioner
                 cg.preconditioner = "sgs"

@@ -110,11 +110,8 @@ def run(dx: float, t_end: float = T_END, omega: float = OMEGA, **options) -> dic
     log.info("dx = %g m, Omega = %g rad/s: p error %.2f %% of the field's RMS, spurious |v| RMS %.2f %% of "
              "Omega L/2 (max %.1f %%), %d steps in %.1f s", dx, omega, 100 * out["pressure_rms_error_rel"], 100 * out["velocity_rms_rel_rim"],
              100 * out["velocity_max_rel_rim"], steps, wall)
-    x = s0.particle_x.numpy()[:nf].astype(np.float64)
-    sample = motion.sample(t)
-    g_tank = sample.rotation.T @ np.array([0.0, 0.0, -GRAVITY])
-    return {"summary": out, "series": rows, "x": x, "p": s0.particle_p.numpy()[:nf].astype(np.float64),
-            "p_exact": exact_pressure(x, g_tank, omega)}
+    # x, p, pe: the last sample, taken at t >= t_end
+    return {"summary": out, "series": rows, "x": x, "p": p, "p_exact": pe}
 
 
 def compare(dx: float) -> dict:

@@ -68,9 +68,8 @@ class JacobiPCG:
         self.path = path
         if preconditioner not in PRECONDITIONERS:
             raise ValueError(f"preconditioner {preconditioner!r} is not known; allowed: {', '.join(PRECONDITIONERS)}")
-        if preconditioner != "jacobi" and path != "native":
-            raise ValueError(f"the {preconditioner!r} preconditioner is sequential: CPU native path only")
         self.preconditioner = preconditioner
+        self._check_preconditioner()
         self._csr = None
         if path == "native" and capacity > 0:
             self._csr_scratch(capacity)
@@ -112,9 +111,7 @@ class JacobiPCG:
 
     def solve(self, diag, offd, count, index) -> None:
         dev = self.device
-        if self.preconditioner != "jacobi" and self.path != "native":
-            raise ValueError(f"the {self.preconditioner!r} preconditioner runs on the native CPU path only "
-                             f"(path is {self.path!r})")
+        self._check_preconditioner()
         if self.path == "native":
             self._csr_scratch(offd.size)
             wp.launch(cg_solve_native, dim=1, inputs=[diag, offd, count, index, self.b, self.n, self.dt],
@@ -133,6 +130,13 @@ class JacobiPCG:
         cond = self.flags[3:4]
         wp.capture_while(cond, self._iteration, diag=diag, offd=offd, count=count, index=index)
         wp.launch(K.cg_finish, dim=1, inputs=[self.flags], device=dev)
+
+    def _check_preconditioner(self) -> None:
+        """SGS is sequential: the native CPU path only (checked again at each solve, since
+        ``path`` and ``preconditioner`` are plain attributes)."""
+        if self.preconditioner != "jacobi" and self.path != "native":
+            raise ValueError(f"the {self.preconditioner!r} preconditioner runs on the native CPU path only "
+                             f"(path is {self.path!r})")
 
     def _csr_scratch(self, capacity: int) -> None:
         """Packed-row (CSR) scratch of the native path, allocated on its first solve."""

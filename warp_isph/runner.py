@@ -136,10 +136,9 @@ class Simulation:
         it moving with the tank (in the earth frame), not at rest as in an impulsive start."""
         if sample is None:
             return
-        scale = max(self.model.spacing, 1e-12)
         speed = float(np.linalg.norm(sample.vel[:3]))
         spin = float(np.linalg.norm(sample.vel[3:]))
-        if speed > 1e-9 * scale or spin > 1e-9:
+        if speed > 1e-9 * self.model.spacing or spin > 1e-9:
             log.warning("the tank moves at t = 0 (translation %.3g m/s, rotation %.3g rad/s): the liquid starts "
                         "at rest relative to the tank, i.e. moving with it; for a start from rest in the earth "
                         "frame give the motion a ramp (motion.ramp_periods > 0)", speed, spin)
