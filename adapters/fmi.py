@@ -111,7 +111,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from warp_isph.errors import CaseError, SimulationError, WarpISPHError
-from warp_isph.motion import DOFS, pose_to_sname, to_sname
+from warp_isph.motion import DOFS, IN_PLANE, pose_to_sname, to_sname
 
 log = logging.getLogger(__name__)
 
@@ -123,8 +123,6 @@ MODEL_NAME = "WarpIsphTank"
 SLAVE_MODULE = "warp_isph_tank_fmu"
 CONFIG_NAME = "warp_isph_fmu.json"
 STATE_FORMAT = "warp_isph.fmi.state/1"
-
-_IN_PLANE = {"xz": ("surge", "heave", "pitch"), "yz": ("sway", "heave", "roll")}
 
 # unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
 UNITS: dict[str, dict[str, int]] = {
@@ -264,8 +262,10 @@ def unpack_state(data: bytes) -> tuple[TankState | None, dict]:
 class TankCoSimulation:
     """An FMI-style co-simulation of a tank case, in Python.
 
-    case: a built-in case name, a TOML path or a :class:`warp_isph.case.Case`;
-    overrides: ``table.key=value`` strings (for a name or path);
+    case: a built-in case name, a TOML path, a :class:`warp_isph.case.Case` or a
+    :class:`warp_isph.Model` built in Python (no probes then); it is stepped by a
+    :class:`warp_isph.coupling.CoupledTank` (``self.tank``) with the inputs held over
+    each step; overrides: ``table.key=value`` strings (for a name or path);
     spacing: particle spacing [m] (0 = the case's); device: Warp device
     (None = Warp's default); axes: ``"z-up"`` (tank frame) or ``"sname"``
     (x forward, y starboard, z down) for inputs and outputs; include_static:
@@ -295,36 +295,38 @@ class TankCoSimulation:
                  include_static: bool = True, pivot=None):
         import warp as wp
 
-        from warp_isph.motion import StreamedMotion
-        from warp_isph.runner import Simulation
+        from warp_isph.coupling import CoupledTank
+        from warp_isph.model import Model
 
         if axes not in AXES:
             raise CaseError(f"axes = {axes!r} is not known; allowed: {', '.join(AXES)}")
         if not isinstance(include_static, (bool, np.bool_)):
             raise CaseError(f"include_static must be true or false (got {include_static!r})")
-        self.case = prepare_case(case, overrides, spacing)
         self.axes = axes
         self.include_static = bool(include_static)
-        try:
-            dev = wp.get_device(device)
-        except (ValueError, RuntimeError) as exc:
-            raise CaseError(f"device = {device!r}: {exc}; available: "
-                            + ", ".join(str(d) for d in wp.get_devices())) from None
-        self.sim = Simulation(self.case, dev)
-        model = self.sim.model
-        self.model = model
-        ref = np.asarray(model.tank.reference_point, dtype=np.float64)
-        if pivot is None:
-            pivot_tank = ref.copy()
-        else:
+        if pivot is not None:
             p = np.asarray(pivot, dtype=np.float64).reshape(-1)
             if p.shape != (3,) or not np.all(np.isfinite(p)):
                 raise CaseError(f"pivot must be [x, y, z] in metres (got {pivot!r})")
-            pivot_tank = p
-        self.pivot = pivot_tank
-        self.motion = StreamedMotion(pivot=pivot_tank)
-        self.sim.motion = self.motion
-        self.motion.apply(self.sim.control, 0.0)
+        if isinstance(case, Model):
+            if overrides or spacing:
+                raise CaseError("overrides and spacing apply to a case; a Model is built with its own spacing")
+            self.case = None
+            self.tank = CoupledTank(case, pivot=pivot)
+        else:
+            self.case = prepare_case(case, overrides, spacing)
+            try:
+                dev = wp.get_device(device)
+            except (ValueError, RuntimeError) as exc:
+                raise CaseError(f"device = {device!r}: {exc}; available: "
+                                + ", ".join(str(d) for d in wp.get_devices())) from None
+            self.tank = CoupledTank(self.case, pivot=pivot, device=dev)
+        self.name = self.tank.name
+        self.sim = self.tank.sim
+        model = self.sim.model
+        self.model = model
+        ref = np.asarray(model.tank.reference_point, dtype=np.float64)
+        self.pivot = self.tank.pivot
         probes = self.sim.probes
         self.wave_probes = tuple(p.name for p in probes.waves)
         self.pressure_probes = tuple(p.name for p in probes.pressures)
@@ -389,14 +391,9 @@ class TankCoSimulation:
         if not math.isfinite(t) or abs(t - self.time) > 1e-9 * max(1.0, abs(t)):
             raise ValueError(f"do_step at t = {t!r} s, but the tank is at t = {self.time!r} s "
                              "(restore a state to go back)")
-        pose, vel, acc = self._tank_motion()
-        self.motion.set(pose, vel, acc)
-        sim = self.sim
-        self.motion.apply(sim.control, sim.time)   # dt of the first sub-step sees this step's motion
-        target = (t + h) - self.start_time
+        self.tank.set_motion(*self._tank_motion())      # held over the step
         try:
-            sim.advance(target)
-            sim.check()
+            self.tank.advance((t + h) - self.start_time - self.sim.time)
         except SimulationError as exc:
             self.failed = str(exc)
             raise
@@ -418,23 +415,22 @@ class TankCoSimulation:
         arrays, meta = self.sim.checkpoint_data()
         arrays = {k: np.array(v, copy=True) for k, v in arrays.items()}
         return TankState(time=self.time, start_time=self.start_time, arrays=arrays, meta=copy.deepcopy(meta),
-                         inputs=self._inputs.copy(), outputs=dict(self._outputs), case_name=self.case.name,
+                         inputs=self._inputs.copy(), outputs=dict(self._outputs), case_name=self.name,
                          failed=self.failed)
 
     def set_state(self, state: TankState) -> None:
         """Go back (or forward) to a state from :meth:`get_state` of an object of the same case."""
-        if state.n_particles != self.model.n or state.case_name != self.case.name:
+        if state.n_particles != self.model.n or state.case_name != self.name:
             raise ValueError(f"state of case {state.case_name!r} with {state.n_particles} particles does not fit "
-                             f"this tank ({self.case.name!r}, {self.model.n} particles)")
+                             f"this tank ({self.name!r}, {self.model.n} particles)")
         self.sim.restore(state.arrays, copy.deepcopy(state.meta))
         self.time = state.time
         self.start_time = state.start_time
         self._inputs = np.asarray(state.inputs, dtype=np.float64).copy()
         self._outputs = dict(state.outputs)
         self.failed = state.failed
-        pose, vel, acc = self._tank_motion(warn=False)
-        self.motion.set(pose, vel, acc)
-        self.motion.apply(self.sim.control, self.sim.time)
+        self.tank.failed = state.failed
+        self.tank.set_motion(*self._tank_motion(warn=False))
 
     def serialize_state(self) -> bytes:
         """:meth:`get_state` as bytes (:func:`pack_state`)."""
@@ -454,7 +450,7 @@ class TankCoSimulation:
         if self.axes == "sname":
             u = np.stack([pose_to_sname(row) for row in u])     # its own inverse
         if self.dim == 2:
-            allowed = _IN_PLANE[self.plane]
+            allowed = IN_PLANE[self.plane]
             for k, d in enumerate(DOFS):
                 if d in allowed:
                     continue

@@ -105,9 +105,14 @@ import math
 import os
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from pxr import Usd
+
+    from warp_isph.frames import Frame, RunInfo
 
 log = logging.getLogger(__name__)
 
@@ -284,12 +289,18 @@ class UsdWriter:
         flush_every: save the open layers every this many frames (1 = every
             frame; 0 = only when a chunk is full and at ``close()``).
         compact: rewrite finished ``.usdc`` layers without dead space.
+
+    Raises:
+        UsdUnavailableError: usd-core is not installed.
+        ValueError: a bad extension, walls, frame_rate, chunk_frames, color_by,
+            color_range or flush_every.
     """
 
-    def __init__(self, path, frame_rate: float | None = None, chunk_frames: int | None = DEFAULT_CHUNK_FRAMES,
+    def __init__(self, path: str | os.PathLike[str], frame_rate: float | None = None,
+                 chunk_frames: int | None = DEFAULT_CHUNK_FRAMES,
                  *, clips: bool | None = None, walls: str = "both", force_arrow: bool = True,
                  arrow_scale: float | None = None, color_by: str | None = None,
-                 color_range: tuple[float, float] | None = None, flush_every: int = 1, compact: bool = True):
+                 color_range: tuple[float, float] | None = None, flush_every: int = 1, compact: bool = True) -> None:
         _pxr()
         self.path = Path(path).absolute()
         ext = self.path.suffix.lower()
@@ -325,16 +336,20 @@ class UsdWriter:
         self.use_clips = False
 
     # context manager, for use outside the run loop
-    def __enter__(self):
+    def __enter__(self) -> UsdWriter:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> bool:
         self.close()
         return False
 
     # -- open ---------------------------------------------------------------------
-    def open(self, info) -> None:
-        """Create the stage (static prims, metadata); called once before the first frame."""
+    def open(self, info: RunInfo) -> None:
+        """Create the stage (static prims, metadata); called once before the first frame.
+
+        Raises RuntimeError if already opened or closed, ValueError if
+        ``info.output_interval`` <= 0 and no ``frame_rate`` was given.
+        """
         if self._opened:
             raise RuntimeError("UsdWriter.open() called twice")
         if self._closed:
@@ -738,8 +753,13 @@ class UsdWriter:
             rho = 1000.0
         return (0.0, rho * g * float(info.tank_size[-1]))
 
-    def write(self, frame) -> None:
-        """Write one output frame (host arrays, SI, tank frame) and save it to disk."""
+    def write(self, frame: Frame) -> None:
+        """Write one output frame (host arrays, SI, tank frame) and save it to disk.
+
+        Raises RuntimeError before :meth:`open` or after :meth:`close`; ValueError if
+        the frame's time is not after the last one's, its arrays' lengths differ, or
+        the particle count changes without ``frame.ids``.
+        """
         if not self._opened:
             raise RuntimeError("UsdWriter.write() before open()")
         if self._closed:
@@ -923,11 +943,12 @@ class UsdWriter:
                 setattr(self, name, None)
 
 
-def flatten_stage(src, dst) -> Path:
+def flatten_stage(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> Path:
     """Write ``src`` (value clips and all) as one self-contained layer ``dst``.
 
     For tools that do not follow value clips, or to ship one file. Reads the
-    whole animation into memory: meant for short and medium runs.
+    whole animation into memory: meant for short and medium runs. Returns
+    ``dst``; raises ValueError if ``src`` cannot be opened.
     """
     pxr = _pxr()
     stage = pxr.Usd.Stage.Open(str(src))
@@ -960,7 +981,7 @@ def _expected_length(interp: str, n: int, geom, t, element_size: int) -> int | N
     return None
 
 
-def validation_errors(stage) -> tuple[list[str], list[str]]:
+def validation_errors(stage: Usd.Stage) -> tuple[list[str], list[str]]:
     """Run every registered ``pxr.UsdValidation`` validator on a stage: (errors, warnings)."""
     from pxr import UsdValidation
     reg = UsdValidation.ValidationRegistry()
@@ -978,7 +999,7 @@ def validation_errors(stage) -> tuple[list[str], list[str]]:
     return errors, warnings
 
 
-def check_stage(path, *, validate: bool = True, sample_stride: int = 1) -> dict:
+def check_stage(path: str | os.PathLike[str], *, validate: bool = True, sample_stride: int = 1) -> dict[str, Any]:
     """Reopen a stage and check it; returns a summary with an ``errors`` list (empty = valid).
 
     Checks: the stage opens without composition errors; upAxis Z, metersPerUnit
@@ -993,7 +1014,7 @@ def check_stage(path, *, validate: bool = True, sample_stride: int = 1) -> dict:
     Summary keys: ``path``, ``valid``, ``frames``, ``particles``,
     ``wall_particles``, ``time_codes`` (start, end), ``time_range_s``,
     ``time_codes_per_second``, ``layout``, ``case``, ``status``, ``warnings``
-    (list), ``errors`` (list of strings).
+    (list), ``errors`` (list of strings). Raises UsdUnavailableError without usd-core.
     """
     pxr = _pxr()
     Usd, UsdGeom, Tf = pxr.Usd, pxr.UsdGeom, pxr.Tf
@@ -1118,7 +1139,7 @@ def check_stage(path, *, validate: bool = True, sample_stride: int = 1) -> dict:
     return out
 
 
-def summary_text(summary: dict) -> str:
+def summary_text(summary: Mapping[str, Any]) -> str:
     """Human-readable lines of a :func:`check_stage` summary (for the CLI)."""
     lines = [f"{summary['path']}: {'valid' if summary.get('valid') else 'INVALID'}"]
     for key in ("case", "status", "frames", "particles", "wall_particles", "time_codes", "time_range_s",
@@ -1133,14 +1154,17 @@ def summary_text(summary: dict) -> str:
 
 
 # -- pictures -----------------------------------------------------------------------
-def render_frame_png(stage_path, png_path, frame: int | None = None, *, earth_frame: bool = False,
+def render_frame_png(stage_path: str | os.PathLike[str], png_path: str | os.PathLike[str],
+                     frame: int | None = None, *, earth_frame: bool = False,
                      dpi: int = 150) -> Path:
     """Draw one frame of a stage (fluid points coloured by pressure, walls grey, force arrow red).
 
     frame: index into the fluid's time samples (negative counts from the end;
     None = the last frame). earth_frame: apply /World/Tank's pose (tilted tank)
     instead of drawing in the tank frame. 2D runs are drawn in their plane,
-    3D runs as a 3D scatter. Returns the PNG path. Needs matplotlib.
+    3D runs as a 3D scatter. dpi: resolution [1/inch]. Returns the PNG path. Needs
+    matplotlib (ImportError without it); ValueError for a stage without fluid frames,
+    IndexError for a frame out of range.
     """
     pxr = _pxr()
     Usd, UsdGeom = pxr.Usd, pxr.UsdGeom

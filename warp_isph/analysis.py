@@ -3,18 +3,21 @@
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 
 def linear_period(L: float, h: float, g: float = 9.81, mode: int = 1) -> float:
-    """First-order natural period of mode n in a rectangular tank [s]."""
+    """First-order natural period [s] of mode ``mode`` in a rectangular tank of length ``L`` [m],
+    depth ``h`` [m] and gravity ``g`` [m/s^2]: 2 pi / sqrt(g k tanh(k h)), k = mode pi / L."""
     k = mode * math.pi / L
     return 2.0 * math.pi / math.sqrt(g * k * math.tanh(k * h))
 
 
 def third_order_period(L: float, h: float, a: float, g: float = 9.81) -> float:
-    """Tadjbakhsh & Keller (1960) third-order period of the first mode, amplitude a [m]."""
+    """Tadjbakhsh & Keller (1960) third-order period [s] of the first mode: tank length ``L``
+    [m], depth ``h`` [m], surface amplitude ``a`` [m], gravity ``g`` [m/s^2]."""
     k = math.pi / L
     w0 = math.sqrt(math.tanh(k * h))
     w2 = (9.0 * w0**-7 - 12.0 * w0**-3 - 3.0 * w0 - 2.0 * w0**5) / 32.0
@@ -36,7 +39,7 @@ def _residual(t, y, omega, gamma):
     return float(r @ r), coef
 
 
-def fit_damped_harmonic(t: np.ndarray, y: np.ndarray, period_guess: float | None = None) -> dict:
+def fit_damped_harmonic(t: np.ndarray, y: np.ndarray, period_guess: float | None = None) -> dict[str, float]:
     """Least-squares fit of y = c0 + e^(-gamma t)(a cos wt + b sin wt) + second harmonic.
 
     Variable projection: the linear coefficients are solved exactly for each
@@ -44,6 +47,11 @@ def fit_damped_harmonic(t: np.ndarray, y: np.ndarray, period_guess: float | None
     Returns period [s], decay rate gamma [1/s], amplitude ratio per period
     exp(-gamma T), first-harmonic amplitude at t = 0 and its phase (the first
     harmonic is amplitude e^(-gamma t) cos(omega t - phase)), offset, rms residual.
+
+    t: sample times [s], (n,); y: samples, (n,) (NaNs dropped); period_guess [s]:
+    None takes the FFT peak. Keys: period, decay_rate, amplitude_ratio_per_period,
+    amplitude, phase [rad], offset, rms_residual (units of y), samples (int).
+    Raises ValueError for fewer than 8 finite samples.
     """
     t = np.asarray(t, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
@@ -105,13 +113,19 @@ def fit_damped_harmonic(t: np.ndarray, y: np.ndarray, period_guess: float | None
     }
 
 
-def free_sloshing_fit(case_data: dict, history: dict) -> dict | None:
+def free_sloshing_fit(case_data: Mapping[str, Any],
+                      history: Mapping[str, Sequence[float]]) -> dict[str, Any] | None:
     """Period and decay of a free-sloshing run (a cosine first-mode start, no tank motion).
 
     Fitted (:func:`fit_damped_harmonic`) on the liquid's centre of gravity along the tank's
     first horizontal axis (``cog_x``, or ``cog_y`` for a y-z section): an integral of the whole
     liquid, independent of where a probe stands. The wave probes' fits are reported beside it.
     None for other runs or a record shorter than 1.5 linear periods.
+
+    case_data: a resolved case (:meth:`warp_isph.case.Case.to_dict`); history: output
+    columns by name (``time`` [s], ``cog_x``/``cog_y`` [m], probe names). Returns the fit
+    (periods [s], errors and ratios [-]) with ``probes`` and the raw ``fit``.
+    Raises KeyError for a missing column, ValueError if under 8 finite ``cog`` samples.
     """
     f, tank = case_data["fluid"], case_data["tank"]
     motion = case_data.get("motion") or {}

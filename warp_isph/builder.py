@@ -25,7 +25,11 @@ WHOLE_TOLERANCE = 1e-3
 
 
 def whole_cells(length: float, dx: float) -> int:
-    """Lattice cells of spacing dx that fit in ``length`` (round-off of the spacing forgiven)."""
+    """Lattice cells of spacing ``dx`` [m] that fit in ``length`` [m] (int).
+
+    A ratio within :data:`WHOLE_TOLERANCE` of a whole number counts as that number,
+    else it is rounded down. Raises ZeroDivisionError for ``dx == 0``.
+    """
     n = length / dx
     r = round(n)
     return int(r) if abs(n - r) <= WHOLE_TOLERANCE else int(math.floor(n))
@@ -53,11 +57,18 @@ class ModelBuilder:
         kernel, h_factor: the scheme's kernel and h / spacing, replaced (for
             studies of the discretisation; the model then counts as scheme
             ``"<scheme>+custom"`` only if they differ).
+
+    Attributes ``dx``, ``h`` [m], ``rho0``, ``nu``, ``g``, ``layers`` (wall layers)
+    and ``still_level`` [m] hold the values the model is built with.
+
+    Raises:
+        CaseError: a tank not 2D/3D, spacing <= 0, an unknown scheme or kernel,
+            or h_factor outside [1, 3].
     """
 
     def __init__(self, tank: Tank, spacing: float, *, rest_density: float = 1000.0,
                  viscosity: float = 0.0, gravity: float = 9.81, scheme: str = "default",
-                 h_factor: float | None = None, kernel: str | None = None):
+                 h_factor: float | None = None, kernel: str | None = None) -> None:
         if tank.dim not in (2, 3):
             raise CaseError("tank.size must have 2 (L, H) or 3 (Lx, Ly, H) entries")
         if spacing <= 0.0:
@@ -106,9 +117,11 @@ class ModelBuilder:
         """Fill with liquid up to ``height`` + surface(horizontal position) [m].
 
         length: extent of the liquid from the x = -L/2 wall along the first
-        horizontal axis (a dam-break column); None fills the whole floor.
-        surface: initial free-surface elevation eta(p) for horizontal
-        positions p of shape (n, dim - 1), tank frame; None = flat.
+        horizontal axis (a dam-break column) [m]; None fills the whole floor.
+        surface: initial free-surface elevation eta(p) [m], (n,), for horizontal
+        positions p [m] of shape (n, dim - 1), tank frame; None = flat.
+        Returns ``self`` (calls chain). Raises CaseError if height is not in
+        (0, H], length not in (0, L], or the surface rises above the roof.
         """
         L0 = float(self.tank.size[0])
         if not 0.0 < height <= self.tank.height:
@@ -161,8 +174,13 @@ class ModelBuilder:
         pts = pts[~inside]
         return self._embed(pts[:, :-1], pts[:, -1])
 
-    def finalize(self, device=None) -> Model:
-        """Make the :class:`Model` on ``device`` (default: Warp's default device)."""
+    def finalize(self, device: wp.DeviceLike = None) -> Model:
+        """Make the :class:`Model` on ``device`` (default: Warp's default device).
+
+        Fluid particles come first, then the wall particles. Raises CaseError if
+        :meth:`fill` was never called, RuntimeError if the neighbour list used
+        for the walls' rest density overflows.
+        """
         if not self._fluid:
             raise CaseError("the tank holds no liquid: call fill() first")
         fluid = np.concatenate(self._fluid)

@@ -31,13 +31,21 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
 from .config import SolverConfig
 from .errors import CaseError
 from .model import Tank
+
+if TYPE_CHECKING:
+    import warp as wp
+
+    from .model import Model
+    from .motion import MotionSource
+    from .probes import ProbeSet
+    from .solver_isph import SolverISPH
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +61,20 @@ _NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$")
 
 @dataclass(frozen=True)
 class Key:
+    """Schema of one case key: its type, default, allowed range and description.
+
+    Attributes:
+        kind: ``float``, ``int``, ``str``, ``bool``, ``floats``, ``vec3`` or ``probes``.
+        default: value when the key is left out (:data:`REQUIRED`: it must be given).
+        choices: the allowed strings of a ``str`` key (None: any string).
+        low: inclusive lower bound of a number (None: none).
+        high: inclusive upper bound of a number (None: none).
+        positive: the number must be > 0.
+        doc: short description.
+        unit: SI unit of the value (e.g. ``"m"``), shown in ``allowed:``.
+        below: exclusive upper bound of a number (None: none).
+    """
+
     kind: str                       # float, int, str, bool, floats, vec3, probes
     default: Any = REQUIRED
     choices: tuple | None = None
@@ -169,6 +191,7 @@ REQUIRED_TABLES = ("tank", "fluid", "numerics")
 
 
 def builtin_cases() -> dict[str, Path]:
+    """Built-in case names mapped to their TOML files (``warp_isph/cases/*.toml``)."""
     root = resources.files("warp_isph") / "cases"
     return {p.name[:-5]: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
 
@@ -325,21 +348,36 @@ def _motion_message(msg: str) -> str:
 
 
 class Case:
-    """A validated case: ``data`` holds every key with its default filled in."""
+    """A validated case: ``data`` holds every key with its default filled in.
 
-    def __init__(self, data: dict, source: str, base_dir: Path):
+    Args:
+        data: the resolved case, top-level keys and one dict per table.
+        source: the case's name in messages (built-in name or file path).
+        base_dir: folder that relative paths (``motion.file``) are resolved in.
+
+    The constructor does not validate: make cases with :meth:`load` or :meth:`from_dict`.
+    """
+
+    def __init__(self, data: dict[str, Any], source: str, base_dir: Path) -> None:
         self.source = source
         self.base_dir = Path(base_dir)
         self.data = data
 
     @property
     def name(self) -> str:
+        """The case name (the output folder is runs/<name>)."""
         return self.data["name"]
 
     # -- loading ------------------------------------------------------------
     @classmethod
-    def load(cls, case: str | Path, overrides: list[str] | tuple = ()) -> "Case":
-        """Load a built-in case by name or a TOML file, apply ``table.key=value`` overrides."""
+    def load(cls, case: str | Path, overrides: Sequence[str] = ()) -> "Case":
+        """Load a built-in case by name or a TOML file, apply ``table.key=value`` overrides.
+
+        case: a built-in name (:func:`builtin_cases`) or the path of a ``.toml`` file.
+        overrides: ``--set`` items ``TABLE.KEY=VALUE`` (VALUE in TOML syntax; a bare
+        word is a string). Returns the validated case. Raises CaseError for an unknown
+        case, an unreadable or invalid file, a malformed override or an invalid value.
+        """
         builtins = builtin_cases()
         text_source = str(case)
         path = Path(case)
@@ -376,9 +414,15 @@ class Case:
         return cls.from_dict(raw, source, path.parent.resolve(), overridden=overridden)
 
     @classmethod
-    def from_dict(cls, raw: dict, source: str = "<case>", base_dir: Path | None = None,
-                  overridden=()) -> "Case":
-        """Validate a case dictionary (as read from TOML, or :meth:`to_dict`'s output)."""
+    def from_dict(cls, raw: dict[str, Any], source: str = "<case>", base_dir: Path | None = None,
+                  overridden: Sequence[str] = ()) -> "Case":
+        """Validate a case dictionary (as read from TOML, or :meth:`to_dict`'s output).
+
+        source: the name in messages; base_dir: folder of relative paths (None: the
+        working directory); overridden: dotted keys that came from ``--set``. Returns
+        the case with every default filled in. Raises CaseError (one line) for the
+        first unknown, missing or invalid key, geometry or motion.
+        """
         chk = _Checker(source, overridden)
         if not isinstance(raw, dict):
             chk.fail("<top>", f"expected a table, got {type(raw).__name__}", "a TOML document with tables "
@@ -578,11 +622,13 @@ class Case:
 
     # -- building -------------------------------------------------------------
     def tank(self) -> Tank:
+        """The :class:`Tank` of ``[tank]`` (size [m], plane, reference point [m], closed)."""
         t = self.data["tank"]
         return Tank(size=tuple(t["size"]), plane=t["plane"], reference_point=tuple(t["reference_point"]),
                     closed=t["closed"])
 
     def solver_config(self) -> SolverConfig:
+        """The :class:`SolverConfig` of ``[numerics]``; CaseError if it rejects a value."""
         n = self.data["numerics"]
         kw = {f.name: n[f.name] for f in dataclasses.fields(SolverConfig)}
         try:
@@ -591,6 +637,8 @@ class Case:
             raise CaseError(f"{self.source}: numerics.{exc}") from None
 
     def surface_function(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """Initial surface elevation eta(p) = a cos(n pi (p[:, 0] + L/2) / L) [m], (n,), of
+        horizontal positions p [m], (n, dim - 1); None for a flat surface or a = 0."""
         f = self.data["fluid"]
         if f["surface"] != "cosine" or f["surface_amplitude"] == 0.0:
             return None
@@ -598,7 +646,11 @@ class Case:
         a, mode = f["surface_amplitude"], f["surface_mode"]
         return lambda p: a * np.cos(mode * np.pi * (p[:, 0] + 0.5 * L) / L)
 
-    def model(self, device=None):
+    def model(self, device: wp.DeviceLike = None) -> Model:
+        """Build the case's :class:`Model` on ``device`` (None: Warp's default).
+
+        Raises CaseError for geometry the builder rejects.
+        """
         from .builder import ModelBuilder
 
         f, n = self.data["fluid"], self.data["numerics"]
@@ -607,15 +659,19 @@ class Case:
         b.fill(f["fill_height"], length=f["fill_length"] or None, surface=self.surface_function())
         return b.finalize(device)
 
-    def probes(self, solver):
+    def probes(self, solver: SolverISPH) -> ProbeSet:
+        """The ``[output]`` wave and pressure probes, evaluated with ``solver``."""
         from .probes import PressureProbe, ProbeSet, WaveProbe
 
         o = self.data["output"]
         return ProbeSet(solver, [WaveProbe(p["name"], tuple(p["position"])) for p in o["probes"]],
                         [PressureProbe(p["name"], tuple(p["position"])) for p in o["pressure_probes"]])
 
-    def motion(self, _checker: _Checker | None = None):
-        """The motion source of ``[motion]`` (a fresh one per call; None without motion)."""
+    def motion(self, _checker: _Checker | None = None) -> MotionSource | None:
+        """The motion source of ``[motion]`` (a fresh one per call; None without motion).
+
+        Raises CaseError for an invalid table, table file or one the tank cannot follow.
+        """
         chk = _checker or _Checker(self.source)
         table = self.data.get("motion") or {}
         if not table or table.get("kind", "none") == "none":
@@ -640,6 +696,6 @@ class Case:
             chk.fail("motion", f"{type(exc).__name__}: {exc}", "see warp-isph cases show for [motion] tables")
         return src
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The resolved case (every default filled in), JSON-serialisable; ``from_dict`` reads it back."""
         return json.loads(json.dumps(self.data))

@@ -12,6 +12,7 @@ import argparse
 import logging
 import sys
 from pathlib import Path
+from typing import Sequence
 
 from .errors import CaseError, SimulationError, WarpISPHError
 
@@ -186,7 +187,7 @@ def _cmd_fmu(args) -> int:
 class _StderrHandler(logging.Handler):
     """Writes to whatever sys.stderr is when a record comes (so repeated in-process calls work)."""
 
-    def emit(self, record):
+    def emit(self, record: logging.LogRecord) -> None:
         try:
             sys.stderr.write(self.format(record) + "\n")
         except Exception:  # noqa: BLE001 - logging must never raise
@@ -203,7 +204,12 @@ def _setup_logging(debug: bool) -> None:
     logger.setLevel(logging.DEBUG if debug else logging.WARNING)
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``warp-isph`` command line with ``argv`` (None: ``sys.argv[1:]``).
+
+    Returns the exit code (module docstring; argparse's own code for usage errors
+    and ``--help``); errors are printed on stderr, not raised, except with ``--debug``.
+    """
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:           # argparse: usage error (2) or --help (0)

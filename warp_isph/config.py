@@ -97,15 +97,18 @@ SCHEMES: dict[str, Scheme] = {
 
 
 def scheme(name: str) -> Scheme:
-    """The named scheme (a :class:`CaseError` naming the choices otherwise)."""
+    """The :class:`Scheme` called ``name`` (a key of :data:`SCHEMES`).
+
+    Raises CaseError, naming the choices, for an unknown name.
+    """
     if name not in SCHEMES:
         raise CaseError(f"scheme = {name!r} is not known; allowed: {', '.join(SCHEMES)}")
     return SCHEMES[name]
 
 
 def relaxation_step(previous: float, dt: float) -> float:
-    """The time step [s] the PPE's density term divides by, after a step of ``dt``: the
-    running mean ``previous + w (dt - previous)`` (w = RELAXATION_STEP_WEIGHT; ``dt``
+    """The time step [s] the PPE's density term divides by, after a step of ``dt`` [s]: the
+    running mean ``previous + w (dt - previous)`` [s] (w = RELAXATION_STEP_WEIGHT; ``dt``
     itself on the first step, ``previous`` <= 0), so that its pressure does not follow
     every step-to-step change of the adaptive step."""
     if previous <= 0.0:
@@ -142,6 +145,11 @@ class SolverConfig:
         max_neighbours: width of the neighbour list (0 = from the lattice).
         reductions: chunks of the deterministic reductions (0 = 1 on the CPU,
             1024 on CUDA).
+
+    Raises:
+        CaseError: an unknown scheme or preconditioner, a tolerance, cfl or
+            dt_max <= 0, a negative density tolerance or side-wall damping,
+            ppe_max_iterations < 1, or negative max_neighbours / reductions.
     """
 
     scheme: str | None = None
@@ -155,7 +163,7 @@ class SolverConfig:
     max_neighbours: int = 0
     reductions: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.scheme is not None:
             scheme(self.scheme)
         if self.ppe_preconditioner not in PRECONDITIONERS:
@@ -175,6 +183,7 @@ class SolverConfig:
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
+        """Names of the options, in declaration order."""
         return tuple(f.name for f in dataclasses.fields(cls))
 
 

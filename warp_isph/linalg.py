@@ -12,9 +12,13 @@ from .kernels.reduce import sum_partials, sum_rows_partial
 
 
 class Reducer:
-    """Deterministic column sums of a float64 (n, ncols) array into a device vector."""
+    """Deterministic column sums of a float64 (n, ncols) array into a device vector.
 
-    def __init__(self, ncols: int, nchunks: int, device):
+    ``ncols``: the most columns a call sums; ``nchunks``: row chunks of the first
+    pass; ``device``: the Warp device of the arrays.
+    """
+
+    def __init__(self, ncols: int, nchunks: int, device: wp.DeviceLike) -> None:
         self.ncols = ncols
         self.nchunks = nchunks
         self.device = device
@@ -22,6 +26,8 @@ class Reducer:
         self.total = wp.zeros(ncols, dtype=wp.float64, device=device)
 
     def __call__(self, values: wp.array, n: int, ncols: int | None = None) -> wp.array:
+        """Sums of the first ``ncols`` (default all) columns over the first ``n`` rows of
+        ``values``: ``self.total``, (ncols,) float64, overwritten by the next call."""
         nc = self.ncols if ncols is None else ncols
         wp.launch(sum_rows_partial, dim=(self.nchunks, nc), inputs=[values, n, self.nchunks],
                   outputs=[self.partial], device=self.device)
@@ -50,11 +56,18 @@ class JacobiPCG:
 
     ``preconditioner``: ``"jacobi"`` (every path) or ``"sgs"``, symmetric
     Gauss-Seidel (D + L) D^-1 (D + U) (native path only).
+
+    Args: ``n`` unknowns; ``nchunks`` reduction chunks; ``tolerance``: relative
+    residual ||r|| / ||b|| [-]; ``max_iterations`` (reaching it counts as a
+    failure); ``density_tolerance`` [-] and ``dt`` ((1,) float32 step [s] on the
+    device) set the density stop (see :class:`~warp_isph.config.SolverConfig`).
+    Vectors ``x``, ``b`` are (n,) float64. Raises ValueError for an unknown path
+    or preconditioner, a CPU-only path on CUDA, or SGS off the native path.
     """
 
-    def __init__(self, n: int, nchunks: int, device, tolerance: float, max_iterations: int,
+    def __init__(self, n: int, nchunks: int, device: wp.DeviceLike, tolerance: float, max_iterations: int,
                  path: str | None = None, density_tolerance: float = 0.0, dt: wp.array | None = None,
-                 capacity: int = 0, preconditioner: str = "jacobi"):
+                 capacity: int = 0, preconditioner: str = "jacobi") -> None:
         """``capacity``: the matrix's off-diagonal slots (offd.size); the native path's packed
         rows are allocated here when it is given, else on the first solve."""
         self.n = n
@@ -89,6 +102,7 @@ class JacobiPCG:
         self.set_tolerance(tolerance, max_iterations, density_tolerance)
 
     def set_tolerance(self, tolerance: float, max_iterations: int, density_tolerance: float = 0.0) -> None:
+        """Set the relative residual tolerance [-], iteration limit and density tolerance [-]."""
         sc = self.sc.numpy()
         sc[5] = tolerance * tolerance
         sc[7] = density_tolerance
@@ -109,7 +123,13 @@ class JacobiPCG:
         wp.launch(K.cg_beta, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
         wp.launch(K.cg_direction, dim=self.n, inputs=[self.z, self.sc, self.flags], outputs=[self.p], device=dev)
 
-    def solve(self, diag, offd, count, index) -> None:
+    def solve(self, diag: wp.array, offd: wp.array, count: wp.array, index: wp.array) -> None:
+        """Solve A x = ``self.b`` from the current ``self.x``; the solution is left in ``self.x``.
+
+        A: ``diag`` (n,) float64, off-diagonal ``offd[i, k]`` (n, w) float32 at column
+        ``index[i, k]`` (n, w) int32 for k < ``count[i]`` ((n,) int32). Raises
+        ValueError if the preconditioner does not run on ``path``.
+        """
         dev = self.device
         self._check_preconditioner()
         if self.path == "native":
@@ -148,7 +168,9 @@ class JacobiPCG:
                          wp.zeros(capacity, dtype=wp.float32, device=dev))
 
     # -- statistics (host reads) --------------------------------------------
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, float]:
+        """Iteration counts (last, total, max, mean), solves, failures (the limit was
+        reached) and the last relative residual [-] (host read)."""
         f = self.flags.numpy()
         sc = self.sc.numpy()
         solves = int(f[7])
@@ -163,6 +185,7 @@ class JacobiPCG:
         }
 
     def reset_stats(self) -> None:
+        """Zero the counters of :meth:`stats` (total, max, failures, solves)."""
         f = self.flags.numpy()
         f[4:8] = 0
         self.flags.assign(f)

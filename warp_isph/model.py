@@ -14,6 +14,7 @@ import numpy as np
 import warp as wp
 
 from .kernels.types import FrameMotion
+from .kinematics import FrameKinematics, frame_kinematics
 
 FLUID = 0
 WALL = 1
@@ -130,17 +131,34 @@ class Control:
     """What the outside world sets before each step: the tank frame's motion.
 
     The solver reads it from ``frame`` (a one-element device array of
-    :class:`FrameMotion`). ``rotation`` (tank-to-earth) and ``origin`` (earth
-    position of the tank-frame origin) are kept on the host for earth-frame outputs.
+    :class:`FrameMotion`: gravity, origin acceleration, angular velocity and
+    acceleration, all in tank axes). ``rotation`` (tank-to-earth, (3, 3)) and
+    ``origin`` (earth position of the tank-frame origin [m]) are kept on the
+    host for earth-frame outputs; ``motion`` is the host copy of ``frame``.
+    Setting the motion allocates no Warp array (a host buffer copied into
+    ``frame``).
     """
 
     def __init__(self, gravity: float, device):
-        self.device = device
+        self.device = wp.get_device(device)
         self.gravity_earth = np.array([0.0, 0.0, -gravity])
-        self.frame = wp.zeros(1, dtype=FrameMotion, device=device)
+        self.frame = wp.zeros(1, dtype=FrameMotion, device=self.device)
+        if self.device.is_cpu:
+            self._host = self.frame
+        else:
+            self._host = wp.zeros(1, dtype=FrameMotion, device="cpu", pinned=True)
+        self._host_values = self._host.numpy().view(np.float32).reshape(4, 3)   # gravity, accel, omega, omega_dot
         self.rotation = np.eye(3)
         self.origin = np.zeros(3)
         self.set_motion()
+
+    @property
+    def motion(self) -> FrameMotion:
+        """The frame motion last set (a host-side :class:`FrameMotion`, tank axes, SI)."""
+        fm = FrameMotion()
+        g, a, w, wd = (wp.vec3(*row) for row in self._host_values.astype(np.float64))
+        fm.gravity, fm.accel, fm.omega, fm.omega_dot = g, a, w, wd
+        return fm
 
     def set_motion(self, rotation=None, origin=None, accel=(0.0, 0.0, 0.0),
                    omega=(0.0, 0.0, 0.0), omega_dot=(0.0, 0.0, 0.0)) -> None:
@@ -150,27 +168,43 @@ class Control:
         origin: earth position of the tank-frame origin [m];
         accel: acceleration of the tank-frame origin [m/s^2];
         omega, omega_dot: angular velocity [rad/s] and acceleration [rad/s^2].
+        ValueError (nothing changed) for non-finite values or a rotation that is
+        not proper (R^T R = I within 1e-6, det R = +1).
         """
         rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
         org = np.zeros(3) if origin is None else np.asarray(origin, dtype=np.float64)
         vecs = {"accel": accel, "omega": omega, "omega_dot": omega_dot, "origin": org}
-        for name, val in vecs.items():
+        values = np.empty((4, 3))
+        for k, (name, val) in enumerate(vecs.items()):
             a = np.asarray(val, dtype=np.float64)
             if a.shape != (3,) or not np.all(np.isfinite(a)):
                 raise ValueError(f"set_motion: {name} = {val!r}: expected 3 finite numbers")
+            if k < 3:
+                values[k + 1] = a
         if rot.shape != (3, 3) or not np.all(np.isfinite(rot)):
             raise ValueError("set_motion: rotation must be a finite 3x3 matrix")
         if np.max(np.abs(rot.T @ rot - np.eye(3))) > 1e-6 or np.linalg.det(rot) < 0.0:
             raise ValueError("set_motion: rotation is not a proper rotation (R^T R = I within 1e-6, det R = +1)")
         self.rotation = rot
         self.origin = org
-        fm = FrameMotion()
-        fm.gravity = wp.vec3(*(self.rotation.T @ self.gravity_earth))
-        fm.accel = wp.vec3(*accel)
-        fm.omega = wp.vec3(*omega)
-        fm.omega_dot = wp.vec3(*omega_dot)
-        self.motion = fm
-        self.frame.assign([fm])
+        values[0] = rot.T @ self.gravity_earth
+        self._host_values[:] = values
+        if self._host is not self.frame:
+            wp.copy(self.frame, self._host)
+
+    def set_pivot_motion(self, pose, vel=None, acc=None, pivot=(0.0, 0.0, 0.0)) -> FrameKinematics:
+        """Set the frame's motion from the pivot's pose, velocity and acceleration (6 DOF).
+
+        pose: (surge, sway, heave [m], roll, pitch, yaw [rad]) in earth axes,
+        z-y-x angles; vel, acc: their time derivatives [m/s, rad/s; m/s^2,
+        rad/s^2] (None = 0); pivot: the centre of rotation [m], tank frame.
+        The origin acceleration (with -omega_dot x p - omega x (omega x p)) and
+        the angular rates are computed here (:func:`warp_isph.kinematics.frame_kinematics`).
+        Returns them; ValueError for non-finite input (nothing changed).
+        """
+        k = frame_kinematics(pose, vel, acc, pivot)
+        self.set_motion(rotation=k.rotation, origin=k.origin, accel=k.accel, omega=k.omega, omega_dot=k.omega_dot)
+        return k
 
 
 @dataclass

@@ -86,65 +86,20 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .errors import CaseError
+from .kinematics import (DOFS, EarthLoads, euler_rate_matrix, euler_rate_matrix_dot, frame_kinematics,  # noqa: F401
+                         loads_to_earth, loads_to_sname, moment_about, pose_to_sname, rotation_matrix, skew,
+                         to_sname)
+from .kinematics import vec6 as _vec6
 
 log = logging.getLogger(__name__)
 
-DOFS: tuple[str, ...] = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-"""Degrees of freedom, in pose-vector order."""
 
 MOTION_KINDS: tuple[str, ...] = ("none", "sine", "table")
 SINE_KEYS: tuple[str, ...] = ("kind", "dof", "amplitude", "period", "phase", "ramp_periods", "pivot")
 TABLE_KEYS: tuple[str, ...] = ("kind", "file", "pivot")
 
-_IN_PLANE = {"xz": ("surge", "heave", "pitch"), "yz": ("sway", "heave", "roll")}
-_SNAME_POSE = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
-_SNAME_VEC = np.array([1.0, -1.0, -1.0])
-
-
-# ---------------------------------------------------------------------------
-# kinematics
-# ---------------------------------------------------------------------------
-def skew(v) -> np.ndarray:
-    """[v]x, the matrix with [v]x w = v x w."""
-    x, y, z = (float(c) for c in v)
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
-def rotation_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Tank-to-earth rotation R = Rz(yaw) Ry(pitch) Rx(roll) [rad]."""
-    cf, sf = math.cos(roll), math.sin(roll)
-    ct, st = math.cos(pitch), math.sin(pitch)
-    cp, sp = math.cos(yaw), math.sin(yaw)
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cf, -sf], [0.0, sf, cf]])
-    ry = np.array([[ct, 0.0, st], [0.0, 1.0, 0.0], [-st, 0.0, ct]])
-    rz = np.array([[cp, -sp, 0.0], [sp, cp, 0.0], [0.0, 0.0, 1.0]])
-    return rz @ ry @ rx
-
-
-def euler_rate_matrix(roll: float, pitch: float) -> np.ndarray:
-    """E with omega (tank axes) = E (roll, pitch, yaw)_dot for z-y-x angles."""
-    cf, sf = math.cos(roll), math.sin(roll)
-    ct, st = math.cos(pitch), math.sin(pitch)
-    return np.array([[1.0, 0.0, -st], [0.0, cf, ct * sf], [0.0, -sf, ct * cf]])
-
-
-def euler_rate_matrix_dot(roll: float, pitch: float, roll_dot: float, pitch_dot: float) -> np.ndarray:
-    """dE/dt, the time derivative of :func:`euler_rate_matrix` (analytic)."""
-    cf, sf = math.cos(roll), math.sin(roll)
-    ct, st = math.cos(pitch), math.sin(pitch)
-    fd, td = roll_dot, pitch_dot
-    return np.array([
-        [0.0, 0.0, -ct * td],
-        [0.0, -sf * fd, -st * td * sf + ct * cf * fd],
-        [0.0, -cf * fd, -st * td * cf - ct * sf * fd],
-    ])
-
-
-def _vec6(values, name: str) -> np.ndarray:
-    a = np.zeros(6) if values is None else np.asarray(values, dtype=np.float64).reshape(-1)
-    if a.shape != (6,):
-        raise ValueError(f"{name} must have 6 entries ({', '.join(DOFS)}), got {a.size}")
-    return a
+IN_PLANE = {"xz": ("surge", "heave", "pitch"), "yz": ("sway", "heave", "roll")}
+"""The dof a 2D tank can move in, by plane."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,25 +134,15 @@ class MotionSample:
     def __post_init__(self):
         pose, vel, acc = _vec6(self.pose, "pose"), _vec6(self.vel, "vel"), _vec6(self.acc, "acc")
         p = np.asarray(self.pivot, dtype=np.float64).reshape(3)
-        phi, theta, psi = pose[3:]
-        rot = rotation_matrix(phi, theta, psi)
-        e = euler_rate_matrix(phi, theta)
-        e_dot = euler_rate_matrix_dot(phi, theta, vel[3], vel[4])
-        omega = e @ vel[3:]
-        omega_dot = e @ acc[3:] + e_dot @ vel[3:]
-        accel = rot.T @ acc[:3] - np.cross(omega_dot, p) - np.cross(omega, np.cross(omega, p))
+        k = frame_kinematics(pose, vel, acc, p)
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen dataclass)
         put("time", float(self.time))
         put("pose", pose)
         put("vel", vel)
         put("acc", acc)
         put("pivot", p)
-        put("rotation", rot)
-        put("origin", pose[:3] + p - rot @ p)
-        put("origin_velocity", vel[:3] - rot @ np.cross(omega, p))
-        put("accel", accel)
-        put("omega", omega)
-        put("omega_dot", omega_dot)
+        for name, value in zip(k._fields, k):
+            put(name, value)
 
     def point_to_earth(self, r_tank) -> np.ndarray:
         """Earth position [m] of a tank-frame point (or an (n, 3) array of points)."""
@@ -235,7 +180,7 @@ class MotionSource:
         """CaseError if a 2D tank is asked to move out of its plane."""
         if tank.dim != 2:
             return
-        allowed = _IN_PLANE[tank.plane]
+        allowed = IN_PLANE[tank.plane]
         bad = [d for d in self.active_dofs() if d not in allowed]
         if bad:
             raise CaseError(f"motion: a 2D {tank.plane} tank can move in {', '.join(allowed)} only; "
@@ -661,68 +606,3 @@ def motion_from_config(table: dict | None, base_dir: Path, gravity: float) -> Mo
     if not path.is_absolute():
         path = Path(base_dir) / path
     return TableMotion.from_csv(path, pivot=pivot)
-
-
-# ---------------------------------------------------------------------------
-# loads in other frames
-# ---------------------------------------------------------------------------
-def moment_about(moment, force, from_point, to_point) -> np.ndarray:
-    """Moment about ``to_point`` of a load (force, moment about ``from_point``); same axes."""
-    arm = np.asarray(from_point, dtype=np.float64) - np.asarray(to_point, dtype=np.float64)
-    return np.asarray(moment, dtype=np.float64) + np.cross(arm, np.asarray(force, dtype=np.float64))
-
-
-@dataclass(frozen=True, eq=False)
-class EarthLoads:
-    """Force [N] and moment [N m] (2D: per metre) of the liquid on the tank, earth
-    axes (z up), moment about ``point`` (its earth position [m])."""
-
-    force: np.ndarray
-    moment: np.ndarray
-    point: np.ndarray
-
-
-def loads_to_earth(force, moment, sample: MotionSample, reference_point, about: str = "reference") -> EarthLoads:
-    """Turn tank-frame loads (about the tank-frame ``reference_point``) into earth axes.
-
-    F_e = R F_t and M_e = R M_t, with the moment taken about the reference
-    point (``about = "reference"``) or about the pivot (``"pivot"``,
-    M_t' = M_t + (r_ref - p) x F_t) before rotating. The point moves with
-    the tank; its earth position is returned as ``point``.
-    """
-    if about not in ("reference", "pivot"):
-        raise ValueError(f"about = {about!r}; allowed: reference, pivot")
-    f = np.asarray(force, dtype=np.float64)
-    m = np.asarray(moment, dtype=np.float64)
-    ref = np.asarray(reference_point, dtype=np.float64)
-    point = ref
-    if about == "pivot":
-        m = moment_about(m, f, ref, sample.pivot)
-        point = sample.pivot
-    rot = sample.rotation
-    return EarthLoads(force=rot @ f, moment=rot @ m, point=sample.point_to_earth(point))
-
-
-def to_sname(vec) -> np.ndarray:
-    """A vector (force, moment, velocity, position) from z-up axes (tank or earth)
-    into SNAME axes (x forward, y starboard, z down): (x, -y, -z).
-
-    The two frames differ by a proper rotation of 180 deg about x, so moments
-    (K, M, N) transform like forces (X, Y, Z).
-    """
-    return np.asarray(vec, dtype=np.float64) * _SNAME_VEC
-
-
-def loads_to_sname(force, moment) -> tuple[np.ndarray, np.ndarray]:
-    """(X, Y, Z), (K, M, N) in SNAME axes from a z-up force and moment (same point)."""
-    return to_sname(force), to_sname(moment)
-
-
-def pose_to_sname(pose) -> np.ndarray:
-    """The pose in SNAME convention (heave and sway positive down / to starboard,
-    pitch bow-up positive, yaw to starboard positive):
-    (surge, -sway, -heave, roll, -pitch, -yaw).
-
-    R_sname = D R D with D = diag(1, -1, -1) equals Rz(-yaw) Ry(-pitch) Rx(roll).
-    """
-    return np.asarray(pose, dtype=np.float64) * _SNAME_POSE

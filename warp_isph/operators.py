@@ -51,10 +51,18 @@ class SPHOperators:
         max_neighbours: initial width of the neighbour list (0: from the
             particle count in a ball of radius 2h at the mean spacing); it is
             widened automatically if a particle has more neighbours.
+
+    Fields are stored on the device as float32; results are float64 numpy arrays.
+
+    Raises:
+        ValueError: points not of shape (n, 1..3), dim not in 1..3 or above the
+            columns, h <= 0, an unknown kernel (or Wendland in 1D), a mass or
+            density of the wrong shape, or a density <= 0.
     """
 
-    def __init__(self, points, mass, density=None, h: float = 1.0, kernel: str = "cubic", dim: int = 2,
-                 device="cpu", max_neighbours: int = 0):
+    def __init__(self, points: np.ndarray, mass: float | np.ndarray, density: float | np.ndarray | None = None,
+                 h: float = 1.0, kernel: str = "cubic", dim: int = 2, device: wp.DeviceLike = "cpu",
+                 max_neighbours: int = 0) -> None:
         pts = np.asarray(points, dtype=np.float64)
         if pts.ndim == 1:
             pts = pts[:, None]
@@ -151,27 +159,27 @@ class SPHOperators:
 
     # -- read-outs ----------------------------------------------------------------
     def neighbours(self) -> list[np.ndarray]:
-        """Neighbour indices of every particle (j != i, |x_i - x_j| < 2h)."""
+        """Neighbour indices of every particle (j != i, |x_i - x_j| < 2h): n int32 arrays."""
         count, index = self.nbr_count.numpy(), self.nbr_index.numpy()
         return [index[i, : count[i]].copy() for i in range(self.n)]
 
     def density(self) -> np.ndarray:
-        """The densities the operators use [kg/m^3]."""
+        """The densities the operators use [kg/m^3], (n,)."""
         return self.rho.numpy().astype(np.float64)
 
     def shepard(self) -> np.ndarray:
-        """Kernel sum sum_j V_j W_ij (self included) [-]: 1 under a full support."""
+        """Kernel sum sum_j V_j W_ij (self included) [-], (n,): 1 under a full support."""
         out = wp.zeros(self.n, dtype=float, device=self.device)
         self._launch(KO.shepard_sum, [self.mass], out)
         return out.numpy().astype(np.float64)
 
     # -- operators ----------------------------------------------------------------
-    def gradient(self, f, form: str = "symmetric") -> np.ndarray:
-        """Gradient of the scalar field f, shape (n, c).
+    def gradient(self, f: float | np.ndarray, form: str = "symmetric") -> np.ndarray:
+        """Gradient of the scalar field f (scalar or (n,)), shape (n, c).
 
         form ``"symmetric"``: eq. (17), ((1/rho) grad f) [f m^2/kg] (for f = P
         [Pa]: [m/s^2]); ``"difference"``: sum_j V_j (f_j - f_i) grad_i W_ij,
-        grad f [f/m].
+        grad f [f/m]. Raises ValueError for another form or a wrong shape of f.
         """
         kern = {"symmetric": KO.gradient_symmetric, "difference": KO.gradient_difference}.get(form)
         if kern is None:
@@ -180,10 +188,11 @@ class SPHOperators:
         self._launch(kern, [self._scalar_field(f, "f"), self.mass], out)
         return self._vector_out(out)
 
-    def divergence(self, u, form: str = "symmetric") -> np.ndarray:
+    def divergence(self, u: np.ndarray, form: str = "symmetric") -> np.ndarray:
         """Divergence of the vector field u (shape (n, c)), shape (n,) [u/m].
 
         form ``"symmetric"``: eq. (18); ``"difference"``: sum_j V_j (u_j - u_i) . grad_i W_ij.
+        Raises ValueError for another form or a wrong shape of u.
         """
         kern = {"symmetric": KO.divergence_symmetric, "difference": KO.divergence_difference}.get(form)
         if kern is None:
@@ -192,18 +201,20 @@ class SPHOperators:
         self._launch(kern, [self._vector_field(u, "u"), self.mass], out)
         return out.numpy().astype(np.float64)
 
-    def laplacian(self, f) -> np.ndarray:
+    def laplacian(self, f: float | np.ndarray) -> np.ndarray:
         """Eq. (19), div((1/rho) grad f), shape (n,) [f m/kg] (for f = P [Pa]: [1/s^2]).
 
-        For a uniform density this is lap f / rho.
+        f: scalar or (n,). For a uniform density this is lap f / rho. Raises
+        ValueError for a wrong shape of f.
         """
         out = wp.zeros(self.n, dtype=float, device=self.device)
         self._launch(KO.laplacian_shao_lo, [self._scalar_field(f, "f"), self.mass], out, extra=(self.eta2,))
         return out.numpy().astype(np.float64)
 
-    def viscous(self, u, mu) -> np.ndarray:
-        """Eq. (24), (mu/rho) lap u, shape (n, c); mu the dynamic viscosity [Pa s],
-        scalar or (n,). For u [m/s] the result is an acceleration [m/s^2]."""
+    def viscous(self, u: np.ndarray, mu: float | np.ndarray) -> np.ndarray:
+        """Eq. (24), (mu/rho) lap u, shape (n, c), of u (n, c); mu the dynamic viscosity
+        [Pa s], scalar or (n,). For u [m/s] the result is an acceleration [m/s^2].
+        Raises ValueError for a wrong shape of u or mu."""
         out = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
         inputs = [self.x, self._vector_field(u, "u"), self.mass, self.rho, self._scalar_field(mu, "mu"),
                   self.nbr_count, self.nbr_index, self.inv_h, self.alpha, self.kind, self.eta2]

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
 from .frames import Frame, RunInfo
+
+if TYPE_CHECKING:
+    from .loads import Loads
 
 LOAD_COLUMNS = [
     "time", "fx", "fy", "fz", "mx", "my", "mz",
@@ -19,6 +23,7 @@ LOAD_COLUMNS = [
 
 
 def frame_header(info: RunInfo) -> list[str]:
+    """Header lines (without ``# ``) of both CSV files: case, particles, spacing, frame, units."""
     per = " per metre of out-of-plane width" if info.dim == 2 else ""
     plane = {"xz": "x-z plane (y = 0)", "yz": "y-z plane (x = 0)"}.get(info.plane, "3D")
     return [
@@ -49,9 +54,13 @@ class _CsvFile:
 
 
 class CsvWriter:
-    """loads.csv and probes.csv, one row per output frame, flushed per row."""
+    """loads.csv and probes.csv, one row per output frame, flushed per row.
 
-    def __init__(self, out_dir: Path, probe_names: list[str], units: dict[str, str]):
+    ``out_dir``: folder of the files; ``probe_names``: probes.csv's columns after
+    ``time``; ``units``: each probe's unit (``"m"`` or ``"Pa"``), by name.
+    """
+
+    def __init__(self, out_dir: str | Path, probe_names: Sequence[str], units: Mapping[str, str]) -> None:
         self.out_dir = Path(out_dir)
         self.probe_names = list(probe_names)
         self.units = units
@@ -60,6 +69,7 @@ class CsvWriter:
         self.last_loads = None
 
     def open(self, info: RunInfo) -> None:
+        """Create (overwrite) both files with their headers; OSError if they cannot be written."""
         head = frame_header(info)
         ref = ", ".join(f"{v:g}" for v in info.reference_point)
         self._loads = _CsvFile(self.out_dir / "loads.csv", head + [
@@ -77,19 +87,23 @@ class CsvWriter:
             f"columns: {probe_desc}" if probe_desc else "columns: none",
         ], ["time", *self.probe_names])
 
-    def write_loads(self, time: float, loads, rotation: np.ndarray) -> None:
+    def write_loads(self, time: float, loads: Loads, rotation: np.ndarray) -> None:
+        """Append the loads.csv row of ``time`` [s]: ``loads`` in tank axes and, rotated by
+        ``rotation`` (tank-to-earth, (3, 3)), in earth axes. Call :meth:`open` first."""
         f, m = loads.force, loads.moment
         fe, me = rotation @ f, rotation @ m
         self._loads.row([time, *f, *m, *loads.force_pressure, *loads.force_viscous, *loads.moment_pressure,
                          *loads.moment_viscous, *loads.cog, *fe, *me])
 
-    def write_probes(self, time: float, values: dict[str, float]) -> None:
+    def write_probes(self, time: float, values: Mapping[str, float]) -> None:
+        """Append the probes.csv row of ``time`` [s]; KeyError if a probe has no value."""
         self._probes.row([time, *[values[n] for n in self.probe_names]])
 
     def write(self, frame: Frame) -> None:  # FrameWriter protocol: the loop writes CSV rows itself
-        pass
+        """Does nothing: the run loop calls :meth:`write_loads` and :meth:`write_probes`."""
 
     def close(self) -> None:
+        """Close both files (idempotent)."""
         for f in (self._loads, self._probes):
             if f is not None:
                 f.close()

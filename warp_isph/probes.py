@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import warp as wp
@@ -16,7 +17,12 @@ from .model import State
 @dataclass
 class WaveProbe:
     """Free-surface elevation above the still-water level [m] on the vertical line
-    through ``position`` (x in 2D xz, y in 2D yz, (x, y) in 3D; tank frame)."""
+    through ``position`` (x in 2D xz, y in 2D yz, (x, y) in 3D; tank frame).
+
+    Attributes:
+        name: column name in probes.csv.
+        position: horizontal position [m], dim - 1 components, tank frame.
+    """
 
     name: str
     position: tuple[float, ...]
@@ -24,7 +30,12 @@ class WaveProbe:
 
 @dataclass
 class PressureProbe:
-    """Pressure [Pa] at ``position`` (tank frame, 3 components)."""
+    """Pressure [Pa] at ``position`` (tank frame, 3 components).
+
+    Attributes:
+        name: column name in probes.csv.
+        position: (x, y, z) [m], tank frame.
+    """
 
     name: str
     position: tuple[float, float, float]
@@ -37,9 +48,12 @@ class ProbeSet:
     spacing/4 up the probe line; the surface is the topmost c = 1/2 crossing
     (linear interpolation), which for a lattice lies half a spacing above the
     top particle centres, where the liquid's volume ends.
+
+    ``solver`` supplies the model, hash grid and kernel; ``waves``, ``pressures`` the probes.
     """
 
-    def __init__(self, solver: SolverISPH, waves=(), pressures=()):
+    def __init__(self, solver: SolverISPH, waves: Sequence[WaveProbe] = (),
+                 pressures: Sequence[PressureProbe] = ()) -> None:
         self.solver = solver
         model = solver.model
         dev = model.device
@@ -61,10 +75,12 @@ class ProbeSet:
 
     @property
     def names(self) -> list[str]:
+        """Probe names: the wave probes', then the pressure probes'."""
         return [p.name for p in self.waves] + [p.name for p in self.pressures]
 
     def evaluate(self, state: State) -> dict[str, float]:
-        """Elevations [m] and pressures [Pa] on ``state`` (host sync)."""
+        """Elevations [m] (NaN on a dry line) and pressures [Pa] on ``state``, by probe name
+        (host sync); rebuilds the solver's hash grid on ``state.particle_x``."""
         s = self.solver
         m = s.model
         s.grid.build(state.particle_x, 2.0 * m.h)

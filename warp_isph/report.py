@@ -3,12 +3,25 @@ centre of gravity's fitted period and decay against linear and third-order theor
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Mapping, Sequence
+
 import numpy as np
 
 from .analysis import free_sloshing_fit
 
+if TYPE_CHECKING:
+    from pathlib import Path
 
-def write_report(case, sim, history: dict, path) -> dict:
+    from .case import Case
+    from .runner import Simulation
+
+
+def write_report(case: Case, sim: Simulation, history: Mapping[str, Sequence[float]], path: str | Path) -> dict[str, str]:
+    """Draw report.png at ``path``: forces [N] (2D: [N/m]) and wave-probe elevations [mm]
+    against time [s], and the free-sloshing fit (:func:`free_sloshing_fit`) when one applies.
+    ``history``: output columns by name. Returns ``{"report": str(path)}``; raises ImportError
+    without matplotlib, KeyError for a missing column.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

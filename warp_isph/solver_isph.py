@@ -375,7 +375,18 @@ class SolverISPH:
         """The loads of the last step (host read, :class:`warp_isph.loads.Loads`)."""
         return Loads.from_totals(self.load_reduce.total.numpy())
 
+    def readouts(self) -> dict[str, wp.array]:
+        """The buffers the last step leaves for reading (not carried into the next step's result):
+        density ratio and free-surface rows (outputs), the load totals, the CG's and the
+        safeguard's counters. A snapshot or checkpoint copies them so that read-outs and health
+        after a restore are those of the restored step."""
+        return {"ratio": self.ratio, "dirichlet": self.dirichlet, "load_total": self.load_reduce.total,
+                "overflow": self.overflow, "cg_flags": self.cg.flags, "cg_sc": self.cg.sc,
+                "wall_hits": self.wall_hits}
+
     def stats(self) -> dict:
+        """Counters of the run so far: the CG's (:meth:`warp_isph.linalg` stats), neighbour overflow,
+        wall crossings the safeguard corrected, steps."""
         s = self.cg.stats()
         s["neighbour_overflow"] = int(self.overflow.numpy()[0])
         s["wall_crossings"] = int(self.wall_hits.numpy()[0])

@@ -8,11 +8,15 @@ KERNELS = ("cubic", "wendland")
 
 
 def kernel_id(name: str) -> int:
+    """Index of kernel ``name`` in :data:`KERNELS` (the kernels' ``kind``); ValueError if unknown."""
     return KERNELS.index(name)
 
 
 def kernel_alpha(name: str, dim: int, h: float) -> float:
-    """Normalisation constant alpha of W = alpha f(r/h) (support 2h)."""
+    """Normalisation constant alpha [1/m^dim] of W = alpha f(r/h) (support 2h), h [m].
+
+    Raises ValueError for an unknown kernel or Wendland in 1D, KeyError for dim not in 1..3.
+    """
     if name == "cubic":
         sigma = {1: 2.0 / 3.0, 2: 10.0 / (7.0 * math.pi), 3: 1.0 / math.pi}[dim]
     elif name == "wendland":
@@ -25,7 +29,8 @@ def kernel_alpha(name: str, dim: int, h: float) -> float:
 
 
 def kernel_values(name: str, r: np.ndarray, h: float, dim: int) -> np.ndarray:
-    """numpy twin of :func:`warp_isph.kernels.sph.kernel_w` (for tests and set-up sums)."""
+    """Kernel W(r) [1/m^dim] at distances ``r`` [m] (any shape, float64 result of that shape):
+    numpy twin of :func:`warp_isph.kernels.sph.kernel_w` (for tests and set-up sums)."""
     q = np.asarray(r, dtype=np.float64) / h
     a = kernel_alpha(name, dim, h)
     if name == "wendland":
@@ -36,7 +41,8 @@ def kernel_values(name: str, r: np.ndarray, h: float, dim: int) -> np.ndarray:
 
 
 def lattice_kernel_sum(name: str, dim: int, h: float, dx: float) -> float:
-    """sum_j W(r_j) [1/m^dim] over an infinite square/cubic lattice of spacing dx (self included)."""
+    """sum_j W(r_j) [1/m^dim] over an infinite square/cubic lattice of spacing ``dx`` [m]
+    (self included), smoothing length ``h`` [m]."""
     n = int(math.ceil(2.0 * h / dx)) + 1
     axis = np.arange(-n, n + 1) * dx
     grids = np.meshgrid(*([axis] * dim), indexing="ij")
@@ -45,7 +51,8 @@ def lattice_kernel_sum(name: str, dim: int, h: float, dx: float) -> float:
 
 
 def lattice_neighbours(dim: int, radius: float, dx: float) -> int:
-    """Sites of a square/cubic lattice of spacing dx closer than ``radius`` to a site (itself excluded)."""
+    """Sites of a square/cubic lattice of spacing ``dx`` [m] closer than ``radius`` [m] to a
+    site (itself excluded)."""
     n = int(math.ceil(radius / dx)) + 1
     axis = np.arange(-n, n + 1) * dx
     grids = np.meshgrid(*([axis] * dim), indexing="ij")
@@ -54,9 +61,10 @@ def lattice_neighbours(dim: int, radius: float, dx: float) -> int:
 
 
 def lattice_surface_ratios(name: str, dim: int, h: float, dx: float) -> tuple[float, float]:
-    """Summation density / full-support density of the top and second layers of a
-    lattice under a flat free surface (the free-surface detection thresholds and
-    the depth estimate of :func:`warp_isph.kernels.step.surface_pressure` use them)."""
+    """Summation density / full-support density [-] of the top and second layers of a
+    lattice of spacing ``dx`` [m] under a flat free surface, smoothing length ``h`` [m]
+    (the free-surface detection thresholds and the depth estimate of
+    :func:`warp_isph.kernels.step.surface_pressure` use them)."""
     n = int(math.ceil(2.0 * h / dx)) + 1
     axis = np.arange(-n, n + 1) * dx
     grids = np.meshgrid(*([axis] * dim), indexing="ij")

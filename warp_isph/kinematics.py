@@ -1,0 +1,206 @@
+"""Rigid-body kinematics of the tank frame and the axes conventions of its loads (SI, radians).
+
+The conventions (frames, the six degrees of freedom, the pivot) are those of
+:mod:`warp_isph.motion`: a tank point ``r`` (tank frame) is at
+``X(r) = T + p + R (r - p)`` in the earth frame, ``T`` = (surge, sway, heave),
+``p`` the pivot (tank frame), ``R = Rz(yaw) Ry(pitch) Rx(roll)`` tank-to-earth.
+
+* :func:`frame_kinematics` -- pose, velocity and acceleration of the pivot in,
+  what the solver needs out (rotation, origin, origin acceleration and angular
+  rates in tank axes);
+* :func:`quintic_hermite` -- the motion between two instants of known pose,
+  velocity and acceleration (what a ship step hands the tank);
+* :func:`moment_about`, :func:`loads_to_earth`, :func:`to_sname`,
+  :func:`loads_to_sname`, :func:`pose_to_sname` -- loads and poses in other
+  points and axes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+DOFS: tuple[str, ...] = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+"""Degrees of freedom, in pose-vector order."""
+
+_SNAME_POSE = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+_SNAME_VEC = np.array([1.0, -1.0, -1.0])
+
+
+# ---------------------------------------------------------------------------
+# kinematics
+# ---------------------------------------------------------------------------
+def skew(v) -> np.ndarray:
+    """[v]x, the matrix with [v]x w = v x w."""
+    x, y, z = (float(c) for c in v)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def rotation_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Tank-to-earth rotation R = Rz(yaw) Ry(pitch) Rx(roll) [rad]."""
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    cp, sp = math.cos(yaw), math.sin(yaw)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cf, -sf], [0.0, sf, cf]])
+    ry = np.array([[ct, 0.0, st], [0.0, 1.0, 0.0], [-st, 0.0, ct]])
+    rz = np.array([[cp, -sp, 0.0], [sp, cp, 0.0], [0.0, 0.0, 1.0]])
+    return rz @ ry @ rx
+
+
+def euler_rate_matrix(roll: float, pitch: float) -> np.ndarray:
+    """E with omega (tank axes) = E (roll, pitch, yaw)_dot for z-y-x angles."""
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    return np.array([[1.0, 0.0, -st], [0.0, cf, ct * sf], [0.0, -sf, ct * cf]])
+
+
+def euler_rate_matrix_dot(roll: float, pitch: float, roll_dot: float, pitch_dot: float) -> np.ndarray:
+    """dE/dt, the time derivative of :func:`euler_rate_matrix` (analytic)."""
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    fd, td = roll_dot, pitch_dot
+    return np.array([
+        [0.0, 0.0, -ct * td],
+        [0.0, -sf * fd, -st * td * sf + ct * cf * fd],
+        [0.0, -cf * fd, -st * td * cf - ct * sf * fd],
+    ])
+
+
+def vec6(values, name: str) -> np.ndarray:
+    """``values`` (None = zeros) as a float64 array of the six dof; ValueError unless 6 entries."""
+    a = np.zeros(6) if values is None else np.asarray(values, dtype=np.float64).reshape(-1)
+    if a.shape != (6,):
+        raise ValueError(f"{name} must have 6 entries ({', '.join(DOFS)}), got {a.size}")
+    return a
+
+
+class FrameKinematics(NamedTuple):
+    """The tank frame's motion at one instant (what :meth:`warp_isph.Control.set_motion` takes).
+
+    rotation: R, tank-to-earth, (3, 3); origin: earth position of the tank-frame
+    origin [m]; origin_velocity: its velocity, earth axes [m/s]; accel: its
+    acceleration, *tank axes* [m/s^2]; omega, omega_dot: angular velocity
+    [rad/s] and acceleration [rad/s^2], tank axes.
+    """
+
+    rotation: np.ndarray
+    origin: np.ndarray
+    origin_velocity: np.ndarray
+    accel: np.ndarray
+    omega: np.ndarray
+    omega_dot: np.ndarray
+
+
+def frame_kinematics(pose, vel, acc, pivot=(0.0, 0.0, 0.0)) -> FrameKinematics:
+    """The tank frame's motion from the pivot's pose, velocity and acceleration.
+
+    pose: (surge, sway, heave [m], roll, pitch, yaw [rad]); vel, acc: their
+    first and second time derivatives (earth-fixed rates: Fossen's eta_dot,
+    eta_ddot, not body velocities); pivot: the centre of rotation [m], tank
+    frame. Analytic: omega = E eta_dot[3:], omega_dot = E eta_ddot[3:] +
+    dE/dt eta_dot[3:], a_O = R^T T_ddot - omega_dot x p - omega x (omega x p).
+    """
+    pose, vel, acc = vec6(pose, "pose"), vec6(vel, "vel"), vec6(acc, "acc")
+    p = np.asarray(pivot, dtype=np.float64).reshape(3)
+    phi, theta, psi = pose[3:]
+    rot = rotation_matrix(phi, theta, psi)
+    e = euler_rate_matrix(phi, theta)
+    omega = e @ vel[3:]
+    omega_dot = e @ acc[3:] + euler_rate_matrix_dot(phi, theta, vel[3], vel[4]) @ vel[3:]
+    accel = rot.T @ acc[:3] - np.cross(omega_dot, p) - np.cross(omega, np.cross(omega, p))
+    return FrameKinematics(rotation=rot, origin=pose[:3] + p - rot @ p,
+                           origin_velocity=vel[:3] - rot @ np.cross(omega, p), accel=accel,
+                           omega=omega, omega_dot=omega_dot)
+
+
+def quintic_hermite(start, end, h: float, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pose, velocity and acceleration at time ``s`` in [0, h] [s] of the quintic that takes
+    ``start`` = (pose, vel, acc) at 0 to ``end`` = (pose, vel, acc) at ``h``, per dof.
+
+    The one polynomial of degree 5 matching position, velocity and acceleration at
+    both ends: exact for motions up to degree 5, its three outputs consistent
+    (the velocity is the pose's derivative) wherever the ends are.
+    """
+    p0, v0, a0 = (np.asarray(x, dtype=np.float64) for x in start)
+    p1, v1, a1 = (np.asarray(x, dtype=np.float64) for x in end)
+    u = s / h
+    # coefficients of p(u) = sum c_k u^k with v, a scaled by h, h^2
+    d = p1 - p0 - v0 * h - 0.5 * a0 * h * h
+    dv = (v1 - v0 - a0 * h) * h
+    da = (a1 - a0) * h * h
+    c3 = 10.0 * d - 4.0 * dv + 0.5 * da
+    c4 = -15.0 * d + 7.0 * dv - da
+    c5 = 6.0 * d - 3.0 * dv + 0.5 * da
+    pose = p0 + v0 * h * u + 0.5 * a0 * h * h * u * u + (c3 + (c4 + c5 * u) * u) * u ** 3
+    vel = v0 + a0 * h * u + (3.0 * c3 + (4.0 * c4 + 5.0 * c5 * u) * u) * u * u / h
+    accel = a0 + (6.0 * c3 + (12.0 * c4 + 20.0 * c5 * u) * u) * u / (h * h)
+    return pose, vel, accel
+
+
+# ---------------------------------------------------------------------------
+# loads and poses in other points and axes
+# ---------------------------------------------------------------------------
+def moment_about(moment, force, from_point, to_point) -> np.ndarray:
+    """Moment about ``to_point`` of a load (force, moment about ``from_point``); same axes."""
+    arm = np.asarray(from_point, dtype=np.float64) - np.asarray(to_point, dtype=np.float64)
+    return np.asarray(moment, dtype=np.float64) + np.cross(arm, np.asarray(force, dtype=np.float64))
+
+
+@dataclass(frozen=True, eq=False)
+class EarthLoads:
+    """Force [N] and moment [N m] (2D: per metre) of the liquid on the tank, earth
+    axes (z up), moment about ``point`` (its earth position [m])."""
+
+    force: np.ndarray
+    moment: np.ndarray
+    point: np.ndarray
+
+
+def loads_to_earth(force, moment, sample, reference_point, about: str = "reference") -> EarthLoads:
+    """Turn tank-frame loads (about the tank-frame ``reference_point``) into earth axes.
+
+    sample: anything with ``rotation``, ``pivot`` and ``point_to_earth`` (a
+    :class:`warp_isph.motion.MotionSample`). F_e = R F_t and M_e = R M_t, with the moment taken about the reference
+    point (``about = "reference"``) or about the pivot (``"pivot"``,
+    M_t' = M_t + (r_ref - p) x F_t) before rotating. The point moves with
+    the tank; its earth position is returned as ``point``.
+    """
+    if about not in ("reference", "pivot"):
+        raise ValueError(f"about = {about!r}; allowed: reference, pivot")
+    f = np.asarray(force, dtype=np.float64)
+    m = np.asarray(moment, dtype=np.float64)
+    ref = np.asarray(reference_point, dtype=np.float64)
+    point = ref
+    if about == "pivot":
+        m = moment_about(m, f, ref, sample.pivot)
+        point = sample.pivot
+    rot = sample.rotation
+    return EarthLoads(force=rot @ f, moment=rot @ m, point=sample.point_to_earth(point))
+
+
+def to_sname(vec) -> np.ndarray:
+    """A vector (force, moment, velocity, position) from z-up axes (tank or earth)
+    into SNAME axes (x forward, y starboard, z down): (x, -y, -z).
+
+    The two frames differ by a proper rotation of 180 deg about x, so moments
+    (K, M, N) transform like forces (X, Y, Z).
+    """
+    return np.asarray(vec, dtype=np.float64) * _SNAME_VEC
+
+
+def loads_to_sname(force, moment) -> tuple[np.ndarray, np.ndarray]:
+    """(X, Y, Z), (K, M, N) in SNAME axes from a z-up force and moment (same point)."""
+    return to_sname(force), to_sname(moment)
+
+
+def pose_to_sname(pose) -> np.ndarray:
+    """The pose in SNAME convention (heave and sway positive down / to starboard,
+    pitch bow-up positive, yaw to starboard positive):
+    (surge, -sway, -heave, roll, -pitch, -yaw).
+
+    R_sname = D R D with D = diag(1, -1, -1) equals Rz(-yaw) Ry(-pitch) Rx(roll).
+    """
+    return np.asarray(pose, dtype=np.float64) * _SNAME_POSE
