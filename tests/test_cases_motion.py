@@ -69,7 +69,7 @@ def test_case_geometry_matches_the_references():
     assert [p["position"][0] for p in sway["output"]["probes"]] == pytest.approx([-0.285 + inset, 0.285 - inset])
     sph = Case.load("spheric-10").data
     assert sph["tank"]["size"] == [0.9, 0.508] and sph["fluid"]["fill_height"] == 0.093
-    # the measured roll history (warp_isph/cases/spheric10_roll.csv): REFERENCE_DATA's "about
+    # the measured roll history (warp_isph/cases/spheric10_roll.csv): the reference's "about
     # 4 deg at T = 1.630 s" once it is under way (the table fits 3.983 deg at 1.6366 s), from rest
     assert sph["motion"]["kind"] == "table" and sph["motion"]["pivot"] == [0.0, 0.0, 0.0]
     roll = Case.load("spheric-10").motion()

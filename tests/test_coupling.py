@@ -223,3 +223,16 @@ def test_fmi_interface_takes_a_model_built_in_python(model):
     cs.deserialize_state(data)
     cs.do_step(0.02, 0.02)
     assert cs.get_outputs() == first
+
+
+def test_readme_coupling_loop_runs():
+    """The README's coupling loop, two ship steps instead of 500."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    start = text.index("```python\nimport math\n") + len("```python\n")
+    code = text[start:text.index("```", start)]
+    assert len(code.strip().splitlines()) <= 25
+    namespace: dict = {}
+    exec(compile(code.replace("range(500)", "range(2)"), "README.md", "exec"), namespace)   # noqa: S102
+    assert namespace["out"].time == pytest.approx(0.04) and math.isfinite(namespace["K"])

@@ -2,7 +2,7 @@
 
 Coarse versions of the validation cases (validation/free_sloshing.py and
 validation/hydrostatic.py run the full ones). Reference values:
-REFERENCE_DATA.md sections 1 and 3 (copied into validation/ref/).
+the theory tables in validation/ref/.
 """
 
 import numpy as np
@@ -49,7 +49,7 @@ def test_hydrostatic_pressure_against_depth(still_2d):
     # particles deeper than a quarter of the depth and away from the side walls by 2h
     sel = (depth > 0.25 * model.still_water_level) & (np.abs(x[:, 0]) < 0.05 - 2 * model.h)
     rel = p[sel] / (RHO * G * depth[sel]) - 1.0
-    # 2 %: the issue's bound; the lattice's gradient factor (1.05 % in 2D at h = 1.3 dx) is inside it
+    # 2 %: the bound asked of the gradient; the lattice's gradient factor (1.05 % in 2D at h = 1.3 dx) is inside it
     assert np.max(np.abs(np.mean(rel))) < 0.02
     assert np.percentile(np.abs(rel), 90) < 0.03
 

@@ -1,4 +1,4 @@
-"""Robustness (issue 7): bad input, run-time guards, interrupted runs, checkpoint/resume, determinism.
+"""Robustness: bad input, run-time guards, interrupted runs, checkpoint/resume, determinism.
 
 The CLI runs in-process (``warp_isph.cli.main``) except for one test that
 sends SIGTERM to a real ``warp-isph run`` process. Every run is a coarse

@@ -1,7 +1,7 @@
 """Dam break (Martin & Moyce 1952, square column a = 0.1 m): surge-front position.
 
-Reference: ref/martin_moyce_1952.csv (REFERENCE_DATA.md section 4). Target
-(issue 2): front within 5 % of the experiment for T = t sqrt(g/a) < 2.5.
+Reference: ref/martin_moyce_1952.csv (Martin & Moyce 1952, their table). Target:
+front within 5 % of the experiment for T = t sqrt(g/a) < 2.5.
 The front is the largest x of the fluid particles on or near the floor
 (z < a/2) plus half a spacing, measured from the back wall.
 

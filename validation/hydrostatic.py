@@ -1,6 +1,6 @@
 """Still water (the wall model's check): pressure against depth, vertical force against weight.
 
-Theory (REFERENCE_DATA.md section 3): p = rho g (H - z); the vertical force of
+Theory: p = rho g (H - z); the vertical force of
 the liquid on the tank is minus its weight. Targets: pressure within 2 % of
 rho g d after settling, vertical wall force = weight within 1 %, the pressure on
 the side walls (probes at 10-90 % of the depth, every 10 ms over the second half

@@ -1,6 +1,6 @@
 """Moving-tank validation: uniform constant acceleration and Galilean invariance.
 
-1. Constant horizontal acceleration (issue 3): a 2D x-z tank, L = 0.1 m,
+1. Constant horizontal acceleration: a 2D x-z tank, L = 0.1 m,
    H = 0.1 m, still depth 0.05 m, takes a surge acceleration a = 2 m/s^2 ramped
    in over 1 s (C2 ramp, :class:`warp_isph.motion.UniformAccelerationMotion`)
    and held; nu = 1e-3 m^2/s damps the sloshing. Exact answer once the liquid

@@ -1,4 +1,4 @@
-"""Pitch-driven 3D sloshing against Akyildiz & Unal (2006) (REFERENCE_DATA.md section 6).
+"""Pitch-driven 3D sloshing against Akyildiz & Unal (2006).
 
 Built-in case ``pitch-3d``: tank 0.92 x 0.46 x 0.62 m, 75 % fill, pitch
 4 deg sin(2 t) about the bottom centre, 10 s. Pressure probes P2 (right wall,
@@ -181,7 +181,7 @@ def main(argv=None) -> int:
                  "bias %+.3f kPa; corr %.3f", n, zero["zero_kPa"], z["rms_diff_kPa"], 100 * z["rms_diff_rel_P2_mean"],
                  z["bias_kPa"], z["correlation"])
     result = {
-        "case": "pitch-3d", "reference": "Akyildiz & Unal 2006, digitised (REFERENCE_DATA.md section 6)",
+        "case": "pitch-3d", "reference": "Akyildiz & Unal 2006, digitised",
          "spacing_m": summ["spacing_m"], "fluid_particles": summ["fluid_particles"],
         "wall_particles": summ["wall_particles"], "steps": summ["steps"], "wall_time_s": wall,
         "run_folder": str(out.relative_to(common.ROOT)),

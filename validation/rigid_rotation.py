@@ -1,4 +1,4 @@
-"""Rigid rotation of a completely filled, closed tank (issue 3).
+"""Rigid rotation of a completely filled, closed tank.
 
 A 2D x-z tank, L = H = 0.1 m, filled to the roof, turns about the y axis
 through its centre at a constant rate Omega from t = 0, the liquid already

@@ -1,4 +1,4 @@
-"""SPHERIC benchmark Test 10, water, lateral impact (REFERENCE_DATA.md section 5).
+"""SPHERIC benchmark Test 10, water, lateral impact (the peaks in ref/spheric10_peaks.csv).
 
 Built-in case ``spheric-10``: a 0.9 m x 0.508 m y-z section, fill 0.093 m,
 rolled about the bottom centre by the experiment's measured angle history
@@ -249,7 +249,7 @@ def main(argv=None) -> int:
     still = rec["p_left"][t <= 0.2]
     result = {
         "case": "spheric-10", "overrides": over,
-        "reference": "SPHERIC Test 10 water lateral impact, Souto-Iglesias et al. 2015 (REFERENCE_DATA.md section 5)",
+        "reference": "SPHERIC Test 10 water lateral impact, Souto-Iglesias et al. 2015 (the peaks in ref/spheric10_peaks.csv)",
         "status": "completed" if info["completed"] else "failed", "failure": info.get("failure"),
         "failed_at_s": info.get("failed_at_s"), "wall_crossings": info.get("wall_crossings"),
         "spacing_m": info["spacing_m"], "fluid_particles": info["fluid_particles"], "steps": info["steps"],

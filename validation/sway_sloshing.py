@@ -1,4 +1,4 @@
-"""Forced sway against Faltinsen's (1978) linear solution (REFERENCE_DATA.md section 2).
+"""Forced sway against Faltinsen's (1978) linear solution.
 
 Tank L = 0.57 m, depth h = 0.15 m, sway X(t) = A sin(sigma t), A = 5 mm
 (built-in case ``sway-sloshing``, a y-z section: the tank frame's y is
@@ -351,7 +351,7 @@ def main(argv=None) -> int:
     e = el["summary"]
     log.info("elevation: RMS diff %.1f %% of the series' RMS, lag %.0f ms", 100 * e["rms_diff_rel"],
              1000 * e["xcorr_lag_s"])
-    result = {"case": "sway-sloshing", "reference": "Faltinsen 1978 linear (REFERENCE_DATA.md section 2)",
+    result = {"case": "sway-sloshing", "reference": "Faltinsen 1978 linear",
               "frames": "tank frame y-z section; sway along +y; force of the liquid on the tank, tank axes",
               "reference_check": ref, "elevation": e}
     passed = ref["agrees_with_table"] and e["rms_pass"] and e["phase_pass"]
