@@ -43,7 +43,7 @@ the other inputs are ignored (a warning is logged once when one is non-zero).
 
 Frames and signs
 ----------------
-The motion is that of the moving-tank issue (:mod:`warp_isph.motion`): the
+The motion is that of :mod:`warp_isph.motion`: the
 translations move the pivot along the earth (rest) axes, the angles rotate
 the tank about the pivot, R = Rz(yaw) Ry(pitch) Rx(roll). The inputs are
 that pose (Fossen's eta, earth-fixed) and its time derivatives -- not body
@@ -105,13 +105,21 @@ import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping, Sequence
 from xml.etree import ElementTree as ET
 
 import numpy as np
 
 from warp_isph.errors import CaseError, SimulationError, WarpISPHError
 from warp_isph.motion import DOFS, IN_PLANE, pose_to_sname, to_sname
+
+if TYPE_CHECKING:
+    import warp as wp
+
+    from warp_isph.case import Case
+    from warp_isph.model import Model
+
+    OspGroup = tuple[str, str, Sequence[str], str]     # (element, name, variables, unit)
 
 log = logging.getLogger(__name__)
 
@@ -153,15 +161,16 @@ def _load_units(dim: int) -> tuple[str, str]:
     return ("N", "N.m") if dim == 3 else ("N/m", "N.m/m")
 
 
-def output_names(wave_probes, pressure_probes) -> tuple[str, ...]:
+def output_names(wave_probes: Sequence[str], pressure_probes: Sequence[str]) -> tuple[str, ...]:
     """Output variable names for the given wave and pressure probe names."""
     return (LOAD_NAMES + COG_NAMES + tuple(f"eta_{n}" for n in wave_probes)
             + tuple(f"p_{n}" for n in pressure_probes))
 
 
-def prepare_case(case, overrides=(), spacing: float = 0.0):
-    """A :class:`warp_isph.case.Case` with the spacing override applied and the case's own
-    ``[motion]`` removed (the co-simulation streams the motion)."""
+def prepare_case(case: str | Path | Case, overrides: Sequence[str] = (), spacing: float = 0.0) -> Case:
+    """A :class:`warp_isph.case.Case` with the spacing [m] override applied (0: none) and the case's own
+    ``[motion]`` removed (the co-simulation streams the motion). CaseError for a bad case or
+    override, overrides with a Case, or a spacing that is not a number >= 0."""
     from warp_isph.case import Case
 
     if isinstance(case, Case):
@@ -217,6 +226,7 @@ class TankState:
 
     @property
     def n_particles(self) -> int:
+        """Particle count (fluid and wall) of the snapshot."""
         return int(self.meta["n"])
 
 
@@ -291,8 +301,9 @@ class TankCoSimulation:
     finish (after which ``do_step`` refuses until :meth:`set_state`).
     """
 
-    def __init__(self, case, *, overrides=(), spacing: float = 0.0, device=None, axes: str = "z-up",
-                 include_static: bool = True, pivot=None):
+    def __init__(self, case: str | Path | Case | Model, *, overrides: Sequence[str] = (), spacing: float = 0.0,
+                 device: wp.DeviceLike = None, axes: str = "z-up", include_static: bool = True,
+                 pivot: Sequence[float] | None = None) -> None:
         import warp as wp
 
         from warp_isph.coupling import CoupledTank
@@ -376,6 +387,7 @@ class TankCoSimulation:
         self._inputs = new
 
     def get_inputs(self) -> dict[str, float]:
+        """The held inputs by name (:data:`INPUT_NAMES`; in the chosen axes, SI)."""
         return {n: float(v) for n, v in zip(INPUT_NAMES, self._inputs)}
 
     def do_step(self, current_time: float, step_size: float) -> None:
@@ -533,8 +545,8 @@ def pin_globals(namespace: dict) -> None:
     _PINNED_GLOBALS.append(namespace)
 
 
-def slave_base():
-    """The pythonfmu slave class of the tank FMU (made on first call; needs pythonfmu).
+def slave_base() -> type:
+    """The pythonfmu slave class of the tank FMU (made on first call; needs pythonfmu, ImportError without).
 
     The FMU's script defines ``class WarpIsphTank(Fmi2Slave)`` with this class
     bound to the name ``Fmi2Slave``: pythonfmu's loader looks for a class
@@ -782,7 +794,7 @@ def _quiet_warp() -> None:
 # -----------------------------------------------------------------------------
 # building
 # -----------------------------------------------------------------------------
-def build_fmu(case, output="tank.fmu", overrides=()) -> Path:
+def build_fmu(case: str | Path, output: str | Path = "tank.fmu", overrides: Sequence[str] = ()) -> Path:
     """Build the FMI 2.0 co-simulation FMU of ``case`` (a built-in name or a TOML path) with the
     ``table.key=value`` ``overrides`` applied; returns the FMU's path.
 
@@ -835,7 +847,8 @@ def build_fmu(case, output="tank.fmu", overrides=()) -> Path:
     return built
 
 
-def build_script_fmu(script, output, units: Mapping[str, str], *, project_files=(), osp=None,
+def build_script_fmu(script: str | Path, output: str | Path, units: Mapping[str, str], *,
+                     project_files: Sequence[str | Path] = (), osp: Sequence[OspGroup] | None = None,
                      state: bool = False, description: str | None = None,
                      default_experiment: dict | None = None,
                      unit_definitions: Mapping[str, Mapping[str, int]] | None = None) -> Path:
@@ -848,7 +861,8 @@ def build_script_fmu(script, output, units: Mapping[str, str], *, project_files=
     :func:`write_osp_model_description`) writes
     ``<modelName>_OspModelDescription.xml`` beside the FMU. Leaves ``sys.path``
     and ``sys.modules`` as they were (pythonfmu adds the script's folder and
-    module). Returns the FMU's path.
+    module). Returns the FMU's path. ImportError without pythonfmu; ValueError for a unit
+    without a definition.
     """
     try:
         from pythonfmu import FmuBuilder
@@ -981,7 +995,7 @@ def osp_groups(dim: int = 3) -> list[tuple[str, str, tuple[str, ...], str]]:
     ]
 
 
-def write_osp_model_description(path, groups) -> Path:
+def write_osp_model_description(path: str | Path, groups: Sequence[OspGroup]) -> Path:
     """Write an OSP model description (``<ModelName>_OspModelDescription.xml``, OSP-IS format):
     ``UnitDefinitions`` and one ``VariableGroups`` element per group.
 
@@ -990,7 +1004,8 @@ def write_osp_model_description(path, groups) -> Path:
     LinearDisplacement / AngularDisplacement and LinearVelocity /
     AngularVelocity (inputs, the tank motion), Generic groups for the
     accelerations and the liquid centre of gravity. libcosim looks for the
-    file beside the FMU, named after the FMU's modelName.
+    file beside the FMU, named after the FMU's modelName. Units must be in :data:`UNITS`
+    (KeyError otherwise). Returns ``path``.
     """
     ns = "http://opensimulationplatform.com/MSMI/OSPModelDescription"
     root = ET.Element("OspModelDescription", {"xmlns": ns, "version": "0.1"})

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -42,15 +43,25 @@ from .model import Model
 from .motion import IN_PLANE, MotionSample, MotionSource
 from .simulation import Simulation, Snapshot
 
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    import warp as wp
+
+    from .case import Case
+    from .config import SolverConfig
+    from .probes import PressureProbe, WaveProbe
+
 
 class ShipStepMotion(MotionSource):
     """The tank's motion over the current ship step (a :class:`~warp_isph.motion.MotionSource`).
 
     ``pose``, ``vel``, ``acc``: the motion at the start of the step (six dof, SI); ``end``:
-    (pose, vel, acc) at ``t0 + h``, or None to hold the start motion.
+    (pose, vel, acc) at ``t0 + h``, or None to hold the start motion. ``pivot``: the centre of
+    rotation [m], tank frame (3 values; ValueError otherwise).
     """
 
-    def __init__(self, pivot):
+    def __init__(self, pivot: Sequence[float] | np.ndarray) -> None:
         self.pivot = np.asarray(pivot, dtype=np.float64).reshape(3)
         self.pose, self.vel, self.acc = np.zeros(6), np.zeros(6), np.zeros(6)
         self.end: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -121,8 +132,10 @@ class CoupledTank:
     cannot finish (then :meth:`advance` refuses until :meth:`restore`).
     """
 
-    def __init__(self, source, *, config=None, pivot=None, about=None, device=None, overrides=(),
-                 wave_probes=(), pressure_probes=()):
+    def __init__(self, source: Model | Case | str | Path, *, config: SolverConfig | None = None,
+                 pivot: Sequence[float] | None = None, about: Sequence[float] | None = None,
+                 device: wp.DeviceLike = None, overrides: Sequence[str] = (),
+                 wave_probes: Sequence[WaveProbe] = (), pressure_probes: Sequence[PressureProbe] = ()) -> None:
         if isinstance(source, Model):
             self.sim = Simulation.from_model(source, config, wave_probes=wave_probes,
                                              pressure_probes=pressure_probes)
@@ -148,9 +161,11 @@ class CoupledTank:
         """The tank's time [s] (0 at the start)."""
         return self.sim.time
 
-    def set_motion(self, pose=None, vel=None, acc=None) -> None:
+    def set_motion(self, pose: Sequence[float] | None = None, vel: Sequence[float] | None = None,
+                   acc: Sequence[float] | None = None) -> None:
         """The motion now: pose [m, rad], velocity and acceleration (earth axes, about the pivot;
-        None = 0). ValueError for non-finite values or wrong lengths (nothing changed)."""
+        None = 0; six values each). ValueError for non-finite values, wrong lengths or, in 2D, a
+        dof out of the tank's plane (nothing changed)."""
         values = self._motion(pose, vel, acc)
         old = (self.motion.pose, self.motion.vel, self.motion.acc)
         self.motion.pose, self.motion.vel, self.motion.acc = values
@@ -170,12 +185,15 @@ class CoupledTank:
                                  f"not in {', '.join(bad)}")
         return values
 
-    def advance(self, h: float, pose=None, vel=None, acc=None, *, about=None) -> StepLoads:
+    def advance(self, h: float, pose: Sequence[float] | None = None, vel: Sequence[float] | None = None,
+                acc: Sequence[float] | None = None, *, about: Sequence[float] | None = None) -> StepLoads:
         """Advance exactly by ``h`` [s] (even sub-steps no longer than the stable step).
 
         pose, vel, acc: the motion at the end of the step (as :meth:`set_motion`); all None:
         the current motion is held. about: the moments' point [m], tank frame (None = the
         tank's default). Returns the end-of-step and step-mean loads (:class:`StepLoads`).
+        ValueError for h <= 0 or bad motion input, CaseError for a bad ``about``,
+        SimulationError if the step fails or an earlier one did (until :meth:`restore`).
         """
         if self.failed is not None:
             raise SimulationError(f"a previous step failed ({self.failed}); restore a snapshot first")
@@ -216,9 +234,10 @@ class CoupledTank:
                               mean=TankLoads(*mean, point=point), cog=sim.solver.loads().cog)
         return self.last
 
-    def loads(self, about=None) -> TankLoads:
-        """The loads now [N, N m] about ``about`` (tank frame; None = the default point); before
-        the first step those of the liquid at rest (its weight at its centre of gravity)."""
+    def loads(self, about: Sequence[float] | None = None) -> TankLoads:
+        """The loads now [N, N m] about ``about`` (tank frame [m]; None = the default point); before
+        the first step those of the liquid at rest (its weight at its centre of gravity).
+        CaseError unless ``about`` is 3 finite numbers."""
         point = self.about if about is None else _point(about, "about")
         if self.sim.steps == 0:
             m = self.model

@@ -19,9 +19,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .motion import MotionSample
 
 DOFS: tuple[str, ...] = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 """Degrees of freedom, in pose-vector order."""
@@ -33,14 +36,14 @@ _SNAME_VEC = np.array([1.0, -1.0, -1.0])
 # ---------------------------------------------------------------------------
 # kinematics
 # ---------------------------------------------------------------------------
-def skew(v) -> np.ndarray:
-    """[v]x, the matrix with [v]x w = v x w."""
+def skew(v: Sequence[float]) -> np.ndarray:
+    """[v]x, the (3, 3) float64 matrix with [v]x w = v x w, of a 3-vector ``v``."""
     x, y, z = (float(c) for c in v)
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def rotation_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Tank-to-earth rotation R = Rz(yaw) Ry(pitch) Rx(roll) [rad]."""
+    """Tank-to-earth rotation R = Rz(yaw) Ry(pitch) Rx(roll), (3, 3) float64; angles [rad]."""
     cf, sf = math.cos(roll), math.sin(roll)
     ct, st = math.cos(pitch), math.sin(pitch)
     cp, sp = math.cos(yaw), math.sin(yaw)
@@ -69,8 +72,9 @@ def euler_rate_matrix_dot(roll: float, pitch: float, roll_dot: float, pitch_dot:
     ])
 
 
-def vec6(values, name: str) -> np.ndarray:
-    """``values`` (None = zeros) as a float64 array of the six dof; ValueError unless 6 entries."""
+def vec6(values: Sequence[float] | np.ndarray | None, name: str) -> np.ndarray:
+    """``values`` (None = zeros) as a (6,) float64 array of the six dof; ValueError (naming
+    ``name``) unless 6 entries."""
     a = np.zeros(6) if values is None else np.asarray(values, dtype=np.float64).reshape(-1)
     if a.shape != (6,):
         raise ValueError(f"{name} must have 6 entries ({', '.join(DOFS)}), got {a.size}")
@@ -94,13 +98,14 @@ class FrameKinematics(NamedTuple):
     omega_dot: np.ndarray
 
 
-def frame_kinematics(pose, vel, acc, pivot=(0.0, 0.0, 0.0)) -> FrameKinematics:
+def frame_kinematics(pose: Sequence[float], vel: Sequence[float] | None, acc: Sequence[float] | None,
+                     pivot: Sequence[float] = (0.0, 0.0, 0.0)) -> FrameKinematics:
     """The tank frame's motion from the pivot's pose, velocity and acceleration.
 
     pose: (surge, sway, heave [m], roll, pitch, yaw [rad]); vel, acc: their
     first and second time derivatives (earth-fixed rates: Fossen's eta_dot,
-    eta_ddot, not body velocities); pivot: the centre of rotation [m], tank
-    frame. Analytic: omega = E eta_dot[3:], omega_dot = E eta_ddot[3:] +
+    eta_ddot, not body velocities; None = 0); pivot: the centre of rotation [m], tank
+    frame. ValueError unless 6 (pivot: 3) entries. Analytic: omega = E eta_dot[3:], omega_dot = E eta_ddot[3:] +
     dE/dt eta_dot[3:], a_O = R^T T_ddot - omega_dot x p - omega x (omega x p).
     """
     pose, vel, acc = vec6(pose, "pose"), vec6(vel, "vel"), vec6(acc, "acc")
@@ -116,9 +121,11 @@ def frame_kinematics(pose, vel, acc, pivot=(0.0, 0.0, 0.0)) -> FrameKinematics:
                            omega=omega, omega_dot=omega_dot)
 
 
-def quintic_hermite(start, end, h: float, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def quintic_hermite(start: Sequence[np.ndarray], end: Sequence[np.ndarray], h: float,
+                    s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pose, velocity and acceleration at time ``s`` in [0, h] [s] of the quintic that takes
-    ``start`` = (pose, vel, acc) at 0 to ``end`` = (pose, vel, acc) at ``h``, per dof.
+    ``start`` = (pose, vel, acc) at 0 to ``end`` = (pose, vel, acc) at ``h``, per dof
+    (arrays of one shape, e.g. (6,); outputs float64 of that shape; ``h`` > 0).
 
     The one polynomial of degree 5 matching position, velocity and acceleration at
     both ends: exact for motions up to degree 5, its three outputs consistent
@@ -143,8 +150,10 @@ def quintic_hermite(start, end, h: float, s: float) -> tuple[np.ndarray, np.ndar
 # ---------------------------------------------------------------------------
 # loads and poses in other points and axes
 # ---------------------------------------------------------------------------
-def moment_about(moment, force, from_point, to_point) -> np.ndarray:
-    """Moment about ``to_point`` of a load (force, moment about ``from_point``); same axes."""
+def moment_about(moment: Sequence[float], force: Sequence[float], from_point: Sequence[float],
+                 to_point: Sequence[float]) -> np.ndarray:
+    """Moment [N m], (3,), about ``to_point`` of a load (force [N], moment about ``from_point``);
+    same axes, points [m]."""
     arm = np.asarray(from_point, dtype=np.float64) - np.asarray(to_point, dtype=np.float64)
     return np.asarray(moment, dtype=np.float64) + np.cross(arm, np.asarray(force, dtype=np.float64))
 
@@ -159,14 +168,16 @@ class EarthLoads:
     point: np.ndarray
 
 
-def loads_to_earth(force, moment, sample, reference_point, about: str = "reference") -> EarthLoads:
+def loads_to_earth(force: Sequence[float], moment: Sequence[float], sample: MotionSample,
+                   reference_point: Sequence[float], about: str = "reference") -> EarthLoads:
     """Turn tank-frame loads (about the tank-frame ``reference_point``) into earth axes.
 
     sample: anything with ``rotation``, ``pivot`` and ``point_to_earth`` (a
     :class:`warp_isph.motion.MotionSample`). F_e = R F_t and M_e = R M_t, with the moment taken about the reference
     point (``about = "reference"``) or about the pivot (``"pivot"``,
     M_t' = M_t + (r_ref - p) x F_t) before rotating. The point moves with
-    the tank; its earth position is returned as ``point``.
+    the tank; its earth position is returned as ``point``. Force [N], moment [N m], (3,)
+    each; ValueError for another ``about``.
     """
     if about not in ("reference", "pivot"):
         raise ValueError(f"about = {about!r}; allowed: reference, pivot")
@@ -181,26 +192,28 @@ def loads_to_earth(force, moment, sample, reference_point, about: str = "referen
     return EarthLoads(force=rot @ f, moment=rot @ m, point=sample.point_to_earth(point))
 
 
-def to_sname(vec) -> np.ndarray:
+def to_sname(vec: Sequence[float] | np.ndarray) -> np.ndarray:
     """A vector (force, moment, velocity, position) from z-up axes (tank or earth)
     into SNAME axes (x forward, y starboard, z down): (x, -y, -z).
 
     The two frames differ by a proper rotation of 180 deg about x, so moments
-    (K, M, N) transform like forces (X, Y, Z).
+    (K, M, N) transform like forces (X, Y, Z). ``vec``: (3,) or (n, 3); float64 out, same shape.
     """
     return np.asarray(vec, dtype=np.float64) * _SNAME_VEC
 
 
-def loads_to_sname(force, moment) -> tuple[np.ndarray, np.ndarray]:
+def loads_to_sname(force: Sequence[float] | np.ndarray,
+                   moment: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(X, Y, Z), (K, M, N) in SNAME axes from a z-up force and moment (same point)."""
     return to_sname(force), to_sname(moment)
 
 
-def pose_to_sname(pose) -> np.ndarray:
+def pose_to_sname(pose: Sequence[float] | np.ndarray) -> np.ndarray:
     """The pose in SNAME convention (heave and sway positive down / to starboard,
     pitch bow-up positive, yaw to starboard positive):
     (surge, -sway, -heave, roll, -pitch, -yaw).
 
     R_sname = D R D with D = diag(1, -1, -1) equals Rz(-yaw) Ry(-pitch) Rx(roll).
+    ``pose``: (6,) (or (n, 6)) [m, rad]; float64 out, same shape.
     """
     return np.asarray(pose, dtype=np.float64) * _SNAME_POSE

@@ -9,6 +9,7 @@ quantity (mass, force, moment) is per metre of out-of-plane width.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 import warp as wp
@@ -31,10 +32,12 @@ class Tank:
 
     @property
     def dim(self) -> int:
+        """Spatial dimension: 2 or 3 (the length of ``size``)."""
         return len(self.size)
 
     @property
     def height(self) -> float:
+        """Tank height H [m] (the last entry of ``size``)."""
         return float(self.size[-1])
 
     def horizontal_axes(self) -> tuple[int, ...]:
@@ -44,7 +47,7 @@ class Tank:
         return (0,) if self.plane == "xz" else (1,)
 
     def lengths3(self) -> np.ndarray:
-        """(Lx, Ly, H); the out-of-plane length of a 2D tank is 0."""
+        """(Lx, Ly, H) [m], shape (3,), float64; the out-of-plane length of a 2D tank is 0."""
         out = np.zeros(3)
         for ax, length in zip(self.horizontal_axes(), self.size[:-1]):
             out[ax] = length
@@ -72,9 +75,12 @@ class State:
         last_dt: the step that produced it [s] (0 before the first).
         relaxation_dt: the running-mean time scale of the PPE's density term [s].
         stable_dt: what :meth:`SolverISPH.stable_dt` last returned for it [s] (0: never asked).
+
+    ``n``: particle count; ``device``: where the arrays live; ``n_fluid``: fluid particles
+    (None: all ``n``). The arrays start at zero, the scalars at 0.
     """
 
-    def __init__(self, n: int, device, n_fluid: int | None = None):
+    def __init__(self, n: int, device: wp.DeviceLike, n_fluid: int | None = None) -> None:
         self.n = int(n)
         self.n_fluid = int(n if n_fluid is None else n_fluid)
         self.device = device
@@ -89,7 +95,8 @@ class State:
         self.stable_dt = 0.0
 
     def check_same_layout(self, other: "State", what: str = "state") -> None:
-        """Raise ValueError unless ``other`` has this state's particle counts."""
+        """Raise ValueError unless ``other`` is a State with this state's particle counts;
+        ``what`` names it in the message."""
         if not isinstance(other, State):
             raise ValueError(f"{what}: expected a warp_isph State, got {type(other).__name__}")
         if (other.n, other.n_fluid) != (self.n, self.n_fluid):
@@ -106,11 +113,13 @@ class State:
             setattr(self, name, getattr(other, name))
 
     def to_numpy(self) -> dict[str, np.ndarray]:
-        """The arrays as numpy copies, keyed by field name (the scalars: :meth:`scalars`)."""
+        """The arrays as numpy copies, keyed by field name: (n, 3) float32 for vec3 fields, (n,)
+        float32 otherwise (the scalars: :meth:`scalars`)."""
         return {name: getattr(self, name).numpy().copy() for name in ARRAY_FIELDS}
 
     def from_numpy(self, data: dict[str, np.ndarray]) -> None:
-        """Set arrays from numpy (a subset of ARRAY_FIELDS; each of this state's length)."""
+        """Set arrays from numpy (a subset of ARRAY_FIELDS; each of this state's length n);
+        ValueError for an unknown field or a wrong length."""
         for name, values in data.items():
             if name not in ARRAY_FIELDS:
                 raise ValueError(f"unknown state field {name!r}; allowed: {', '.join(ARRAY_FIELDS)}")
@@ -119,9 +128,12 @@ class State:
             getattr(self, name).assign(values)
 
     def scalars(self) -> dict:
+        """The host scalars (SCALAR_FIELDS: steps, last_dt [s], relaxation_dt [s], stable_dt [s])
+        as a dict."""
         return {name: getattr(self, name) for name in SCALAR_FIELDS}
 
     def set_scalars(self, values: dict) -> None:
+        """Set the host scalars from a dict like :meth:`scalars`' (a missing key: 0)."""
         self.steps = int(values.get("steps", 0))
         for name in ("last_dt", "relaxation_dt", "stable_dt"):
             setattr(self, name, float(values.get(name, 0.0)))
@@ -137,9 +149,12 @@ class Control:
     host for earth-frame outputs; ``motion`` is the host copy of ``frame``.
     Setting the motion allocates no Warp array (a host buffer copied into
     ``frame``).
+
+    ``gravity``: |g| [m/s^2], along -z of the earth frame; ``device``: where ``frame`` lives.
+    Starts upright and at rest (:meth:`set_motion` with its defaults).
     """
 
-    def __init__(self, gravity: float, device):
+    def __init__(self, gravity: float, device: wp.DeviceLike) -> None:
         self.device = wp.get_device(device)
         self.gravity_earth = np.array([0.0, 0.0, -gravity])
         self.frame = wp.zeros(1, dtype=FrameMotion, device=self.device)
@@ -160,8 +175,9 @@ class Control:
         fm.gravity, fm.accel, fm.omega, fm.omega_dot = g, a, w, wd
         return fm
 
-    def set_motion(self, rotation=None, origin=None, accel=(0.0, 0.0, 0.0),
-                   omega=(0.0, 0.0, 0.0), omega_dot=(0.0, 0.0, 0.0)) -> None:
+    def set_motion(self, rotation: np.ndarray | None = None, origin: Sequence[float] | None = None,
+                   accel: Sequence[float] = (0.0, 0.0, 0.0), omega: Sequence[float] = (0.0, 0.0, 0.0),
+                   omega_dot: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         """Set the frame's pose and motion (vectors in tank axes, SI).
 
         rotation: 3x3 tank-to-earth rotation matrix (identity = upright);
@@ -192,7 +208,9 @@ class Control:
         if self._host is not self.frame:
             wp.copy(self.frame, self._host)
 
-    def set_pivot_motion(self, pose, vel=None, acc=None, pivot=(0.0, 0.0, 0.0)) -> FrameKinematics:
+    def set_pivot_motion(self, pose: Sequence[float], vel: Sequence[float] | None = None,
+                         acc: Sequence[float] | None = None,
+                         pivot: Sequence[float] = (0.0, 0.0, 0.0)) -> FrameKinematics:
         """Set the frame's motion from the pivot's pose, velocity and acceleration (6 DOF).
 
         pose: (surge, sway, heave [m], roll, pitch, yaw [rad]) in earth axes,
@@ -200,7 +218,8 @@ class Control:
         rad/s^2] (None = 0); pivot: the centre of rotation [m], tank frame.
         The origin acceleration (with -omega_dot x p - omega x (omega x p)) and
         the angular rates are computed here (:func:`warp_isph.kinematics.frame_kinematics`).
-        Returns them; ValueError for non-finite input (nothing changed).
+        Returns them; ValueError for non-finite input or vectors of the wrong length
+        (nothing changed).
         """
         k = frame_kinematics(pose, vel, acc, pivot)
         self.set_motion(rotation=k.rotation, origin=k.origin, accel=k.accel, omega=k.omega, omega_dot=k.omega_dot)
@@ -238,10 +257,12 @@ class Model:
 
     @property
     def dim(self) -> int:
+        """Spatial dimension (2 or 3), the tank's."""
         return self.tank.dim
 
     @property
     def n(self) -> int:
+        """Particle count, fluid plus wall."""
         return self.n_fluid + self.n_wall
 
     @property
@@ -250,22 +271,27 @@ class Model:
         return self.n_fluid * self.particle_mass
 
     def rest_densities(self) -> np.ndarray:
-        """Every particle's density in the resting, completely filled tank [kg/m^3]: rho_ref
-        for fluid, a wall particle's own (its outer layers' supports are cut)."""
+        """Every particle's density in the resting, completely filled tank [kg/m^3], (n,): rho_ref
+        for fluid, a wall particle's own (its outer layers' supports are cut). ValueError if the
+        model has none."""
         if self.rest_density_particles is None:
             raise ValueError("the model has no rest densities: build it with ModelBuilder")
         return self.rest_density_particles
 
     def particle_kind(self) -> np.ndarray:
+        """Each particle's kind, (n,) int32: FLUID (0) for the first n_fluid, WALL (1) after."""
         kind = np.full(self.n, WALL, dtype=np.int32)
         kind[: self.n_fluid] = FLUID
         return kind
 
     def state(self) -> State:
+        """A new State on the model's device: positions ``initial_x``, density ``rho_ref``,
+        everything else 0."""
         s = State(self.n, self.device, self.n_fluid)
         s.particle_x.assign(self.initial_x.astype(np.float32))
         s.particle_rho.fill_(self.rho_ref)
         return s
 
     def control(self) -> Control:
+        """A new Control (upright, at rest) with the model's gravity, on its device."""
         return Control(self.gravity, self.device)

@@ -81,7 +81,7 @@ import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
@@ -90,6 +90,9 @@ from .kinematics import (DOFS, EarthLoads, euler_rate_matrix, euler_rate_matrix_
                          loads_to_earth, loads_to_sname, moment_about, pose_to_sname, rotation_matrix, skew,
                          to_sname)
 from .kinematics import vec6 as _vec6
+
+if TYPE_CHECKING:
+    from .model import Control, Tank
 
 log = logging.getLogger(__name__)
 
@@ -144,13 +147,13 @@ class MotionSample:
         for name, value in zip(k._fields, k):
             put(name, value)
 
-    def point_to_earth(self, r_tank) -> np.ndarray:
-        """Earth position [m] of a tank-frame point (or an (n, 3) array of points)."""
+    def point_to_earth(self, r_tank: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Earth position [m] of a tank-frame point [m] ((3,) in, (3,) out; or (n, 3) in, (n, 3) out)."""
         r = np.asarray(r_tank, dtype=np.float64)
         return self.origin + r @ self.rotation.T
 
-    def apply(self, control) -> None:
-        """Set ``control`` (a :class:`warp_isph.Control`) to this motion."""
+    def apply(self, control: Control) -> None:
+        """Set ``control`` (a :class:`warp_isph.Control`) to this motion; ValueError if it refuses it."""
         control.set_motion(rotation=self.rotation, origin=self.origin, accel=tuple(self.accel),
                            omega=tuple(self.omega), omega_dot=tuple(self.omega_dot))
 
@@ -164,10 +167,12 @@ class MotionSource:
     pivot: np.ndarray
 
     def sample(self, t: float) -> MotionSample:  # pragma: no cover - abstract
+        """The motion at time ``t`` [s]; subclasses implement it (NotImplementedError here)."""
         raise NotImplementedError
 
-    def apply(self, control, t: float) -> MotionSample:
-        """Set ``control`` to the motion at time ``t`` [s]; returns the sample."""
+    def apply(self, control: Control, t: float) -> MotionSample:
+        """Set ``control`` to the motion at time ``t`` [s]; returns the sample (ValueError if the
+        control refuses it: non-finite values)."""
         s = self.sample(t)
         s.apply(control)
         return s
@@ -176,7 +181,7 @@ class MotionSource:
         """Degrees of freedom this source can move (all six where unknown)."""
         return DOFS
 
-    def check_tank(self, tank) -> None:
+    def check_tank(self, tank: Tank) -> None:
         """CaseError if a 2D tank is asked to move out of its plane."""
         if tank.dim != 2:
             return
@@ -217,11 +222,14 @@ class SineMotion(MotionSource):
     period [s] and phase [rad] are scalars or one value per dof; the ramp
     s (:func:`smooth_ramp`, C2) lasts ``ramp_periods`` of each dof's own
     period (0: no ramp); its derivatives are included in vel and acc.
-    pivot: centre of rotation, tank frame [m].
+    pivot: centre of rotation, tank frame [m]. CaseError for an unknown or repeated dof, a
+    period <= 0, non-finite amplitude or phase, ramp_periods < 0, a wrong number of values or a
+    pivot that is not 3 finite numbers.
     """
 
-    def __init__(self, dof, amplitude, period, phase=0.0, ramp_periods: float = 0.0,
-                 pivot=(0.0, 0.0, 0.0)):
+    def __init__(self, dof: str | Sequence[str], amplitude: float | Sequence[float],
+                 period: float | Sequence[float], phase: float | Sequence[float] = 0.0,
+                 ramp_periods: float = 0.0, pivot: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         names = [dof] if isinstance(dof, str) else list(dof)
         if not names:
             raise CaseError("motion.dof: give at least one degree of freedom")
@@ -246,9 +254,11 @@ class SineMotion(MotionSource):
         self.pivot = _pivot(pivot)
 
     def active_dofs(self) -> tuple[str, ...]:
+        """The dof given with a non-zero amplitude."""
         return tuple(d for d, a in zip(self.dofs, self.amplitude) if a != 0.0)
 
     def sample(self, t: float) -> MotionSample:
+        """The ramped sine's pose, velocity and acceleration at time ``t`` [s]."""
         pose, vel, acc = np.zeros(6), np.zeros(6), np.zeros(6)
         for k, idx in enumerate(self.index):
             a, T, ph = self.amplitude[k], self.period[k], self.phase[k]
@@ -274,11 +284,13 @@ class UniformAccelerationMotion(MotionSource):
     ``ramp_time`` [s] (C2 ramp :func:`smooth_ramp`; 0 = a step) and then held;
     velocity: (surge, sway, heave) velocity at t = 0 [m/s]. With zero
     acceleration this is the constant-velocity motion of the Galilean check.
-    Displacement and velocity are the exact integrals.
+    Displacement and velocity are the exact integrals. pivot: centre of rotation, tank
+    frame [m]. CaseError for ramp_time < 0 or NaN or a bad pivot; ValueError unless
+    acceleration and velocity have 3 entries.
     """
 
-    def __init__(self, acceleration=(0.0, 0.0, 0.0), ramp_time: float = 0.0, velocity=(0.0, 0.0, 0.0),
-                 pivot=(0.0, 0.0, 0.0)):
+    def __init__(self, acceleration: Sequence[float] = (0.0, 0.0, 0.0), ramp_time: float = 0.0,
+                 velocity: Sequence[float] = (0.0, 0.0, 0.0), pivot: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         self.acceleration = np.asarray(acceleration, dtype=np.float64).reshape(3)
         self.velocity = np.asarray(velocity, dtype=np.float64).reshape(3)
         self.ramp_time = float(ramp_time)
@@ -287,6 +299,7 @@ class UniformAccelerationMotion(MotionSource):
         self.pivot = _pivot(pivot)
 
     def active_dofs(self) -> tuple[str, ...]:
+        """The translations with a non-zero acceleration or initial velocity."""
         moving = (self.acceleration != 0.0) | (self.velocity != 0.0)
         return tuple(d for d, m in zip(DOFS[:3], moving) if m)
 
@@ -307,6 +320,7 @@ class UniformAccelerationMotion(MotionSource):
         return 1.0, 0.5 * tr + tau, tr * tr / 7.0 + 0.5 * tr * tau + 0.5 * tau * tau
 
     def sample(self, t: float) -> MotionSample:
+        """Displacement, velocity and acceleration at time ``t`` [s] (at rest for t <= 0)."""
         s, i1, i2 = self._profile(t)
         pose, vel, acc = np.zeros(6), np.zeros(6), np.zeros(6)
         pose[:3] = self.velocity * t + self.acceleration * i2
@@ -321,9 +335,10 @@ class StreamedMotion(MotionSource):
     Call :meth:`set` with the pose, velocity and acceleration (six values in
     :data:`DOFS` order, or a mapping from dof name to value; missing = 0);
     :meth:`sample` returns the last values set, stamped with the time asked for.
+    pivot: centre of rotation, tank frame [m] (CaseError unless 3 finite numbers).
     """
 
-    def __init__(self, pivot=(0.0, 0.0, 0.0)):
+    def __init__(self, pivot: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         self.pivot = _pivot(pivot)
         self.pose = np.zeros(6)
         self.vel = np.zeros(6)
@@ -346,14 +361,19 @@ class StreamedMotion(MotionSource):
             raise CaseError(f"{name}: values must be finite (got {out.tolist()})")
         return out
 
-    def set(self, pose=None, vel=None, acc=None, time: float | None = None) -> None:
-        """Set pose [m, rad], velocity and acceleration (SI) for the coming step(s)."""
+    def set(self, pose: Sequence[float] | Mapping[str, float] | None = None,
+            vel: Sequence[float] | Mapping[str, float] | None = None,
+            acc: Sequence[float] | Mapping[str, float] | None = None, time: float | None = None) -> None:
+        """Set pose [m, rad], velocity and acceleration (SI) for the coming step(s); ``time`` [s]
+        is stored as given. CaseError for an unknown dof name or non-finite values in a sequence,
+        ValueError for a sequence without 6 entries."""
         self.pose = self._read(pose, "pose")
         self.vel = self._read(vel, "vel")
         self.acc = self._read(acc, "acc")
         self.time = time
 
     def sample(self, t: float) -> MotionSample:
+        """The last values set, at time ``t`` [s]."""
         return MotionSample(t, self.pose.copy(), self.vel.copy(), self.acc.copy(), self.pivot)
 
 
@@ -426,10 +446,15 @@ class TableMotion(MotionSource):
     interpolates, it does not smooth: filter noisy measured records first.
     Outside [time[0], time[-1]] the end pose is held with zero velocity and
     acceleration (logged once).
+
+    time: (n,) times [s]; columns: the other columns by name, n values each; pivot: centre
+    of rotation, tank frame [m]; source: the table's name in messages. CaseError for unknown
+    columns, fewer than 4 rows, non-finite values, times not strictly increasing, columns of
+    another length, a ``<dof>_vel``/``_acc`` without its dof, or a bad pivot.
     """
 
-    def __init__(self, time, columns: Mapping[str, Sequence[float]], pivot=(0.0, 0.0, 0.0),
-                 source: str = "motion table"):
+    def __init__(self, time: Sequence[float] | np.ndarray, columns: Mapping[str, Sequence[float]],
+                 pivot: Sequence[float] = (0.0, 0.0, 0.0), source: str = "motion table") -> None:
         self.source = source
         t = np.asarray(time, dtype=np.float64).reshape(-1)
         allowed = allowed_table_columns()
@@ -464,8 +489,10 @@ class TableMotion(MotionSource):
         self._warned = False
 
     @classmethod
-    def from_csv(cls, path, pivot=(0.0, 0.0, 0.0)) -> "TableMotion":
-        """Read a CSV with a header row; lines starting with ``#`` are comments."""
+    def from_csv(cls, path: str | Path, pivot: Sequence[float] = (0.0, 0.0, 0.0)) -> "TableMotion":
+        """Read a CSV with a header row (columns as for the constructor); lines starting with ``#``
+        are comments. CaseError for a missing file, an empty table, a missing, repeated or unknown
+        column, a row of another length, a cell that is not a number, and as the constructor."""
         path = Path(path)
         if not path.is_file():
             raise CaseError(f"motion.file: {path} does not exist")
@@ -497,9 +524,11 @@ class TableMotion(MotionSource):
         return cls(values[:, header.index("time")], cols, pivot=pivot, source=str(path))
 
     def active_dofs(self) -> tuple[str, ...]:
+        """The dof whose pose column is not all zero."""
         return tuple(d for d in self.dofs if np.any(self.columns[d] != 0.0))
 
     def sample(self, t: float) -> MotionSample:
+        """The splines at time ``t`` [s]; outside the table the end pose at rest (logged once)."""
         pose, vel, acc = np.zeros(6), np.zeros(6), np.zeros(6)
         if self._spline is None:
             return MotionSample(t, pose, vel, acc, self.pivot)

@@ -28,6 +28,7 @@ import signal
 import sys
 import time as _time
 from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 import warp as wp
@@ -38,6 +39,9 @@ from .frames import RunInfo
 from .outputs import CsvWriter, _CsvFile
 from .simulation import DT_FLOOR_FACTOR, START_AT_REST_SPEED, Simulation  # noqa: F401 (re-exported)
 
+if TYPE_CHECKING:
+    from .frames import FrameWriter
+
 log = logging.getLogger(__name__)
 
 CHECKPOINT_NAME = "checkpoint.npz"
@@ -47,7 +51,7 @@ _CSV_NAMES = ("loads.csv", "probes.csv")
 
 
 # -- checkpoint files ------------------------------------------------------------
-def history_columns(probe_names) -> list[str]:
+def history_columns(probe_names: Sequence[str]) -> list[str]:
     """The columns a run keeps in memory for its report and its free-sloshing fit (and its
     checkpoints): time, the probes, the force and the liquid's horizontal centre of gravity."""
     return ["time", *probe_names, "fx", "fy", "fz", "cog_x", "cog_y"]
@@ -395,8 +399,8 @@ WALL_TIME_KEYS = ("wall_time_s", "fluid_particle_steps_per_s")
 """summary.json fields that differ between otherwise identical runs."""
 
 
-def run_case(case: Case, out_dir: Path, device=None, writers=(), progress: bool | None = None,
-             checkpoint_every: float | None = None) -> dict:
+def run_case(case: Case, out_dir: Path, device: wp.DeviceLike = None, writers: Sequence[FrameWriter] = (),
+             progress: bool | None = None, checkpoint_every: float | None = None) -> dict:
     """Run ``case`` to its end time, writing outputs into ``out_dir``; returns the summary.
 
     The summary (also ``summary.json``) has ``status`` "completed", "failed"
@@ -405,6 +409,10 @@ def run_case(case: Case, out_dir: Path, device=None, writers=(), progress: bool 
     output frame and every writer is closed whatever happens, so what was
     written stays valid. ``checkpoint_every`` [s of simulated time] also
     writes a checkpoint whenever the time passes a multiple of it.
+    ``device``: a Warp device (None = Warp's default); ``writers``: further frame
+    writers (e.g. USD), opened, written and closed by the loop; ``progress``: a
+    progress line on stderr (None = when stderr is a terminal). CaseError for a
+    ``checkpoint_every`` that is not a number > 0.
     """
     every = _check_every(checkpoint_every)
     out_dir = Path(out_dir)
@@ -417,21 +425,24 @@ def run_case(case: Case, out_dir: Path, device=None, writers=(), progress: bool 
 
 
 def load_checkpoint_case(out_dir: Path) -> tuple[Case, dict[str, np.ndarray], dict]:
-    """The case stored in ``out_dir``'s checkpoint, with the checkpoint itself."""
+    """The case stored in ``out_dir``'s checkpoint, with the checkpoint itself: (case, arrays,
+    metadata); CaseError when the checkpoint is missing or unreadable."""
     arrays, meta = read_checkpoint(out_dir)
     case = Case.from_dict(meta["case"], meta.get("case_source", "<checkpoint>"),
                           Path(meta.get("case_base_dir", ".")))
     return case, arrays, meta
 
 
-def resume_run(out_dir: Path, device=None, writers=(), progress: bool | None = None,
-               checkpoint_every: float | None = None) -> dict:
+def resume_run(out_dir: Path, device: wp.DeviceLike = None, writers: Sequence[FrameWriter] = (),
+               progress: bool | None = None, checkpoint_every: float | None = None) -> dict:
     """Continue the run in ``out_dir`` from its checkpoint; returns the summary.
 
     The CSVs are cut back to their length at the checkpoint and appended to,
     so they end up as an uninterrupted run's (bit for bit on the same device).
     ``device`` defaults to the checkpoint's; ``checkpoint_every`` to the
-    interval the run was started with.
+    interval the run was started with; ``writers``, ``progress`` as for
+    :func:`run_case`. CaseError for a missing, unreadable or mismatched
+    checkpoint, or a run that already completed.
     """
     out_dir = Path(out_dir)
     summary_path = out_dir / "summary.json"

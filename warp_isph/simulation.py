@@ -1,23 +1,18 @@
-"""A model made ready to step: solver, states, control, probes, motion, guards and snapshots.
+"""A model made ready to step (solver, states, control, probes, motion, guards, snapshots): what the
+run loop (:mod:`warp_isph.runner`), the coupling API (:mod:`warp_isph.coupling`) and the FMU step.
+Built from a case (``Simulation(case, device)``) or a Python model (:meth:`Simulation.from_model`).
 
-:class:`Simulation` is what the run loop (:mod:`warp_isph.runner`), the
-coupling API (:mod:`warp_isph.coupling`) and the FMU step. Build it from a
-case (``Simulation(case, device)``) or from a model built in Python
-(:meth:`Simulation.from_model`).
-
-Guards (:meth:`Simulation.check`, one small host read): NaN/inf in any
-particle field or in the loads, fluid particles outside the tank, a pressure
-solve that hit its iteration limit, a neighbour-list overflow; and at every
-step a time step below the floor (``numerics.dt_min``, default 1e-3 of the
-first stable step). Each raises :class:`~warp_isph.errors.SimulationError`
-with the reason.
-"""
+Guards (:meth:`Simulation.check`, one small host read): NaN/inf in particle fields or loads, fluid
+outside the tank, a pressure solve at its iteration limit, a neighbour-list overflow; at every step
+a time step below the floor (``numerics.dt_min``, default 1e-3 of the first stable step). Each
+raises :class:`~warp_isph.errors.SimulationError` with the reason."""
 
 from __future__ import annotations
 
 import logging
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 import warp as wp
@@ -30,6 +25,10 @@ from .kernels.cg import FAILURES as _CG_FAILURES
 from .model import ARRAY_FIELDS, Model, State
 from .probes import PressureProbe, ProbeSet, WaveProbe
 from .solver_isph import SolverISPH
+
+if TYPE_CHECKING:
+    from .case import Case
+    from .motion import MotionSource
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +48,7 @@ class Simulation:
     depends on.
     """
 
-    def __init__(self, case, device=None):
+    def __init__(self, case: Case, device: wp.DeviceLike = None) -> None:
         """``case``: a :class:`warp_isph.case.Case`; device: a Warp device (None = Warp's default)."""
         self.case = case
         model = case.model(device)
@@ -59,15 +58,15 @@ class Simulation:
                     numerics.get("dt_min", 0.0))
 
     @classmethod
-    def from_model(cls, model: Model, config: SolverConfig | None = None, *, wave_probes=(), pressure_probes=(),
-                   motion=None, dt: float = 0.0, dt_min: float = 0.0) -> "Simulation":
+    def from_model(cls, model: Model, config: SolverConfig | None = None, *, wave_probes: Sequence[WaveProbe] = (),
+                   pressure_probes: Sequence[PressureProbe] = (), motion: MotionSource | None = None,
+                   dt: float = 0.0, dt_min: float = 0.0) -> "Simulation":
         """A simulation of a model built in Python (:class:`warp_isph.ModelBuilder`).
 
-        config: the solver's options (None = defaults); wave_probes, pressure_probes:
-        :class:`~warp_isph.probes.WaveProbe` / :class:`~warp_isph.probes.PressureProbe`
-        (tank frame); motion: a :class:`~warp_isph.motion.MotionSource` or None (at
-        rest, or set from outside); dt: fixed step [s] (0 = the stable one); dt_min:
-        the step floor [s] (0 = 1e-3 of the first stable step). ``case`` is None.
+        config: the solver's options (None = defaults); wave_probes, pressure_probes: WaveProbe and PressureProbe
+        objects (:mod:`warp_isph.probes`, tank frame); motion: a :class:`~warp_isph.motion.MotionSource` or None
+        (at rest, or set from outside); dt: fixed step [s] (0 = the stable one); dt_min: the step floor [s]
+        (0 = 1e-3 of the first stable step). ``case`` is None. CaseError for a wrong model, probe or dt.
         """
         if not isinstance(model, Model):
             raise CaseError(f"expected a warp_isph Model (from ModelBuilder), got {type(model).__name__}")
@@ -166,6 +165,7 @@ class Simulation:
         return float(np.sum(self.model.still_water_level + eta) * area)
 
     def stable_dt(self) -> float:
+        """The next step [s]: the fixed one, else the stable one; SimulationError below the floor."""
         if self.fixed_dt > 0.0:
             self.solver.stable_dt(self.state, self.control)     # the solver's time scale for a short step
             return self.fixed_dt
@@ -176,6 +176,7 @@ class Simulation:
         return dt
 
     def step(self, dt: float) -> None:
+        """One step of ``dt`` [s], motion applied at its midpoint; SimulationError for a bad motion."""
         if self.motion is not None:
             self.control_time = self.time + 0.5 * dt
             try:
@@ -198,7 +199,8 @@ class Simulation:
             raise SimulationError(f"the tank motion became NaN/inf at t = {self.control_time:.6g} s "
                                   "(check the motion input)")
 
-    def advance(self, t_end: float, should_stop=None, on_step=None) -> None:
+    def advance(self, t_end: float, should_stop: Callable[[], bool] | None = None,
+                on_step: Callable[[], object] | None = None) -> None:
         """Step to exactly ``t_end`` [s] (even sub-steps).
 
         should_stop(): checked before every step; True returns at once (at a step boundary).
@@ -263,6 +265,7 @@ class Simulation:
 
     # -- read-outs ----------------------------------------------------------
     def sample_diagnostics(self) -> None:
+        """Update max_density_error (interior fluid) and max_volume_change from the current state."""
         ratio = self.solver.ratio.numpy()[: self.model.n_fluid]
         interior = self.solver.dirichlet.numpy()[: self.model.n_fluid] == 0
         if self.steps and np.any(interior):
@@ -274,6 +277,7 @@ class Simulation:
             self.max_volume_change = max(self.max_volume_change, abs(v / self.volume0 - 1.0))
 
     def frame(self, index: int) -> Frame:
+        """The current fluid particles, loads and frame pose as output frame number ``index``."""
         nf = self.model.n_fluid
         s = self.state
         loads = self.solver.loads()
@@ -285,6 +289,7 @@ class Simulation:
                      origin=self.control.origin.copy())
 
     def run_info(self, output_interval: float) -> RunInfo:
+        """The run's static description (needs a case) with ``output_interval`` [s]."""
         m = self.model
         return RunInfo(case_name=self.case.name, dim=m.dim, plane=m.tank.plane if m.dim == 2 else "xyz",
                        spacing=m.spacing, n_fluid=m.n_fluid, n_wall=m.n_wall, tank_size=tuple(m.tank.size),

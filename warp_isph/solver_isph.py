@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Callable
 import numpy as np
 import warp as wp
 
@@ -40,13 +41,13 @@ log = logging.getLogger(__name__)
 
 
 class SolverISPH:
-    """Incompressible SPH solver; owns its scratch buffers, not the states.
-
-    The numerics are those of the scheme (:data:`warp_isph.config.SCHEMES`) the
-    model was built for; the kernel and smoothing length are the model's.
+    """Incompressible SPH solver of ``model`` (``config``: its options, None = defaults); owns its
+    scratch buffers, not the states. The numerics are those of the scheme (:data:`warp_isph.config.SCHEMES`)
+    the model was built for; the kernel and smoothing length are the model's. CaseError when
+    ``config.scheme`` names another scheme than the model's.
     """
 
-    def __init__(self, model: Model, config: SolverConfig | None = None):
+    def __init__(self, model: Model, config: SolverConfig | None = None) -> None:
         self.model = model
         self.config = config or SolverConfig()
         cfg = self.config
@@ -200,6 +201,7 @@ class SolverISPH:
         return m.particle_mass, self.inv_h, self.alpha, self.kind
 
     def build_neighbours(self, x: wp.array) -> None:
+        """Rebuild the hash grid and neighbour list for positions ``x`` ((n,) vec3 [m], tank frame)."""
         self.grid.build(x, 2.0 * self.model.h)
         wp.launch(KN.build_neighbour_list, dim=self.n,
                   inputs=[self.grid.id, x, self.radius, self.max_nbrs],
@@ -228,7 +230,7 @@ class SolverISPH:
         state_out.stable_dt = state_in.stable_dt
         self.steps += 1
 
-    def phases(self, state_in: State, state_out: State, control: Control, dt: float):
+    def phases(self, state_in: State, state_out: State, control: Control, dt: float) -> list[tuple[str, Callable]]:
         """The step as (name, callable) pairs, in order (benchmarks time them one by one)."""
         return [
             ("neighbours", lambda: self._neighbours(state_in, dt)),

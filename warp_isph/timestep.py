@@ -4,6 +4,7 @@ arguments (SI; used by :class:`warp_isph.SolverISPH`)."""
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
@@ -12,15 +13,18 @@ from .config import FORCE_DT_FACTOR, VISCOUS_DT_FACTOR
 from .kernels.reduce import max_difference_partial, max_partials, max_speed_partial
 from .model import Control, State
 
+if TYPE_CHECKING:
+    from .solver_isph import SolverISPH
+
 # the largest dt a step takes, in units of the stable step last computed for its state
 MAX_DT_OVER_STABLE = 4.0
 
 
-def stable_dt(solver, state: State, control: Control) -> float:
+def stable_dt(solver: SolverISPH, state: State, control: Control) -> float:
     """dt = min(cfl l0 / V_max (25), 0.1 l0^2 / nu (26), 0.1 sqrt(h / |f|_max), dt_max) [s],
     |f|_max the frame's body force plus the last step's pressure acceleration |u - u*| / dt
     (a dam break's toe is accelerated far beyond g in its first steps). One host sync;
-    the result is recorded in ``state.stable_dt``."""
+    the result is recorded in ``state.stable_dt``. ValueError for a state of another model."""
     solver._layout.check_same_layout(state, "state")
     m, cfg, dev, nch = solver.model, solver.config, solver.device, solver.nchunks
     wp.launch(max_speed_partial, dim=nch, inputs=[state.particle_v, m.n_fluid, nch],
@@ -58,7 +62,7 @@ def time_scale(dt: float, stable: float) -> float:
     return max(float(dt), 0.5 * float(stable))
 
 
-def check_step(solver, state_in: State, state_out: State, control: Control, dt: float) -> None:
+def check_step(solver: SolverISPH, state_in: State, state_out: State, control: Control, dt: float) -> None:
     """ValueError with the reason unless both states belong to the solver's model, on its
     device, and are distinct, the control is a Control, and 0 < dt <= MAX_DT_OVER_STABLE x
     the stable step last computed for ``state_in``."""
