@@ -19,11 +19,10 @@ run's on the same device.
 
 from __future__ import annotations
 
-import csv
+import hashlib
 import json
 import logging
 import math
-import os
 import signal
 import sys
 import time as _time
@@ -34,9 +33,12 @@ import numpy as np
 import warp as wp
 
 from .case import Case
+from .motion import TableMotion
 from .errors import CaseError, SimulationError
 from .frames import RunInfo
-from .outputs import CsvWriter, _CsvFile
+from .outputs import CsvWriter
+from .run_files import (CHECKPOINT_NAME, AppendCsvFile, RunLock, check_continuable, csv_checksum,  # noqa: F401
+                        read_checkpoint, write_checkpoint, write_json)
 from .simulation import DT_FLOOR_FACTOR, START_AT_REST_SPEED, Simulation  # noqa: F401 (re-exported)
 
 if TYPE_CHECKING:
@@ -44,9 +46,6 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_NAME = "checkpoint.npz"
-CHECKPOINT_FORMAT = "warp_isph checkpoint"
-CHECKPOINT_VERSION = 1
 _CSV_NAMES = ("loads.csv", "probes.csv")
 
 
@@ -57,94 +56,31 @@ def history_columns(probe_names: Sequence[str]) -> list[str]:
     return ["time", *probe_names, "fx", "fy", "fz", "cog_x", "cog_y"]
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Write ``path`` through a temporary file in the same folder and os.replace it."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def _write_json(path: Path, data: dict) -> None:
-    _atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=2).encode()))
-
-
-def write_checkpoint(out_dir: Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
-    """``out_dir/checkpoint.npz`` (everything; atomic) and ``checkpoint.json`` (the metadata, to read)."""
-    out_dir = Path(out_dir)
-    meta = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **meta}
-    text = json.dumps(meta)
-    path = out_dir / CHECKPOINT_NAME
-    _atomic_write(path, lambda fh: np.savez(fh, meta=np.array(text), **arrays))
-    _write_json(out_dir / "checkpoint.json", meta)
-    return path
-
-
-def read_checkpoint(out_dir: Path) -> tuple[dict[str, np.ndarray], dict]:
-    """(arrays, metadata) of ``out_dir/checkpoint.npz``; CaseError when missing or unreadable."""
-    path = Path(out_dir) / CHECKPOINT_NAME
-    if not path.is_file():
-        raise CaseError(f"{out_dir}: no {CHECKPOINT_NAME}; allowed: the output folder of a run that was "
-                        "interrupted or ran with --checkpoint-every")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-        meta = json.loads(str(arrays.pop("meta")))
-    except Exception as exc:  # noqa: BLE001 - any damage is the same message
-        raise CaseError(f"{path}: unreadable checkpoint ({type(exc).__name__}: {exc}); allowed: a checkpoint "
-                        "written by warp-isph") from None
-    if meta.get("format") != CHECKPOINT_FORMAT or meta.get("version") != CHECKPOINT_VERSION:
-        raise CaseError(f"{path}: not a warp_isph checkpoint of version {CHECKPOINT_VERSION}; allowed: a "
-                        "checkpoint written by this version of warp-isph")
-    return arrays, meta
-
-
-# -- output files -------------------------------------------------------------------
-class _AppendCsvFile(_CsvFile):
-    """A CSV file of an interrupted run, cut back to its size at the checkpoint and appended to."""
-
-    def __init__(self, path: Path, size: int):
-        self.path = Path(path)
-        if not self.path.is_file():
-            raise CaseError(f"{self.path}: missing; allowed: the output folder of the checkpointed run")
-        have = self.path.stat().st_size
-        if have < size:
-            raise CaseError(f"{self.path}: {have} bytes, shorter than at the checkpoint ({size} bytes); "
-                            "allowed: the files the checkpointed run wrote")
-        with open(self.path, "r+b") as fh:
-            fh.truncate(size)
-            if size:
-                fh.seek(size - 1)
-                if fh.read(1) != b"\n":
-                    raise CaseError(f"{self.path}: does not end with a full row at the checkpoint; "
-                                    "allowed: the files the checkpointed run wrote")
-        self._fh = open(self.path, "a", newline="")
-        self._w = csv.writer(self._fh)
-
-
 class _CsvOutputs(CsvWriter):
     """CsvWriter that can continue the files of a checkpointed run."""
 
-    def __init__(self, out_dir, probe_names, units, resume_sizes: dict | None = None):
+    def __init__(self, out_dir, probe_names, units, resume_sizes: dict | None = None,
+                 resume_checksums: dict | None = None):
         super().__init__(out_dir, probe_names, units)
         self._resume_sizes = resume_sizes
+        self._resume_checksums = resume_checksums
 
     def open(self, info: RunInfo) -> None:
         if self._resume_sizes is None:
             super().open(info)
             return
-        self._loads = _AppendCsvFile(self.out_dir / "loads.csv", self._resume_sizes["loads.csv"])
-        self._probes = _AppendCsvFile(self.out_dir / "probes.csv", self._resume_sizes["probes.csv"])
+        sums = self._resume_checksums or {}
+        for name in _CSV_NAMES:          # every file checked before any is cut
+            check_continuable(self.out_dir / name, self._resume_sizes[name], sums.get(name))
+        self._loads = AppendCsvFile(self.out_dir / "loads.csv", self._resume_sizes["loads.csv"])
+        self._probes = AppendCsvFile(self.out_dir / "probes.csv", self._resume_sizes["probes.csv"])
 
     def sizes(self) -> dict[str, int]:
         return {name: (self.out_dir / name).stat().st_size for name in _CSV_NAMES}
+
+    def checksums(self, sizes: dict[str, int]) -> dict[str, int]:
+        """CRC-32 of each CSV's first ``sizes[name]`` bytes."""
+        return {name: csv_checksum(self.out_dir / name, sizes[name]) for name in _CSV_NAMES}
 
 
 # -- signals and progress ----------------------------------------------------------
@@ -222,7 +158,7 @@ class _Run:
         self.names = names
         units = {p.name: "m" for p in sim.probes.waves} | {p.name: "Pa" for p in sim.probes.pressures}
         r = resume or {}
-        self.csv = _CsvOutputs(self.out_dir, names, units, r.get("csv"))
+        self.csv = _CsvOutputs(self.out_dir, names, units, r.get("csv"), r.get("csv_crc32"))
         self.show = _progress(sys.stderr.isatty() if progress is None else progress)
         self.k = int(r.get("next_frame", 0))
         self.frames = int(r.get("frames", 0))
@@ -235,6 +171,7 @@ class _Run:
         cols = history_columns(names)
         hist = r.get("history")
         self.history = {c: (list(map(float, hist[:, j])) if hist is not None else []) for j, c in enumerate(cols)}
+        self.case_file_sha = r.get("case_file_sha") if resume else _file_sha(self.case.source)
         self.wall0 = _time.perf_counter()
 
     def _frame_time(self, k: int) -> float:
@@ -247,10 +184,13 @@ class _Run:
     # checkpoints
     def checkpoint(self) -> None:
         arrays, meta = self.sim.checkpoint_data()
+        sizes = self.csv.sizes()
+        arrays.update(_motion_table_arrays(self.sim.motion))
         cols = list(self.history)
         arrays["history"] = np.array([self.history[c] for c in cols], dtype=np.float64).T.reshape(-1, len(cols))
         meta.update({
-            "next_frame": self.k, "frames": self.frames, "csv": self.csv.sizes(), "history_columns": cols,
+            "next_frame": self.k, "frames": self.frames, "csv": sizes, "csv_crc32": self.csv.checksums(sizes),
+            "history_columns": cols, "case_file_sha": self.case_file_sha,
             "checkpoint_every": self.every, "next_checkpoint": self.next_ckpt,
             "wall_time_s": self.wall_before + _time.perf_counter() - self.wall0, "restarts": self.restarts,
             "case": self.case.to_dict(), "case_source": self.case.source, "case_base_dir": str(self.case.base_dir),
@@ -299,7 +239,7 @@ class _Run:
         sim = self.sim
         status, reason, error = "completed", None, None
         opened = []
-        _write_json(self.out_dir / "summary.json", self.summary("running", None))
+        write_json(self.out_dir / "summary.json", self.summary("running", None))
         try:
             info = sim.run_info(self.interval)
             for w in [self.csv, *self.writers]:
@@ -341,12 +281,12 @@ class _Run:
             fit = free_sloshing_fit(self.case.data, self.history)
             if fit is not None:
                 summary["sloshing_fit"] = {k: v for k, v in fit.items() if k != "fit"}
-        _write_json(self.out_dir / "summary.json", summary)
+        write_json(self.out_dir / "summary.json", summary)
         if error is None and self.case.data["output"]["report"] and self.frames > 1:
             try:
                 from .report import write_report
                 summary.update(write_report(self.case, sim, self.history, self.out_dir / "report.png"))
-                _write_json(self.out_dir / "summary.json", summary)
+                write_json(self.out_dir / "summary.json", summary)
             except ImportError:
                 log.warning("matplotlib is not installed: no report.png (pip install warp-isph[report])")
             except Exception as exc:  # noqa: BLE001 - the run's outputs stand without the plot
@@ -417,11 +357,12 @@ def run_case(case: Case, out_dir: Path, device: wp.DeviceLike = None, writers: S
     every = _check_every(checkpoint_every)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    for stale in (out_dir / CHECKPOINT_NAME, out_dir / "checkpoint.json"):
-        if stale.exists():
-            stale.unlink()              # a fresh run: an old checkpoint would not match its outputs
-    sim = Simulation(case, device)
-    return _Run(sim, out_dir, writers, progress, every).run()
+    with RunLock(out_dir):
+        for stale in (out_dir / CHECKPOINT_NAME, out_dir / "checkpoint.json"):
+            if stale.exists():
+                stale.unlink()              # a fresh run: an old checkpoint would not match its outputs
+        sim = Simulation(case, device)
+        return _Run(sim, out_dir, writers, progress, every).run()
 
 
 def load_checkpoint_case(out_dir: Path) -> tuple[Case, dict[str, np.ndarray], dict]:
@@ -445,6 +386,13 @@ def resume_run(out_dir: Path, device: wp.DeviceLike = None, writers: Sequence[Fr
     checkpoint, or a run that already completed.
     """
     out_dir = Path(out_dir)
+    if not out_dir.is_dir():
+        raise CaseError(f"{out_dir}: no such folder; allowed: the output folder of an interrupted run")
+    with RunLock(out_dir):
+        return _resume(out_dir, device, writers, progress, checkpoint_every)
+
+
+def _resume(out_dir: Path, device, writers, progress, checkpoint_every) -> dict:
     summary_path = out_dir / "summary.json"
     if summary_path.is_file():
         try:
@@ -456,10 +404,12 @@ def resume_run(out_dir: Path, device: wp.DeviceLike = None, writers: Sequence[Fr
                             "of an interrupted or failed run")
     case, arrays, meta = load_checkpoint_case(out_dir)
     every = _check_every(checkpoint_every) if checkpoint_every is not None else meta.get("checkpoint_every")
-    sim = Simulation(case, device if device is not None else meta.get("device"))
+    motion = _stored_motion(case, arrays, meta)
+    _warn_edited_case(case, meta)
+    sim = Simulation(case, device if device is not None else meta.get("device"), motion=motion)
     sim.restore(arrays, meta)
-    resume = {k: meta.get(k) for k in ("next_frame", "frames", "csv", "checkpoint_every", "next_checkpoint",
-                                       "wall_time_s")}
+    resume = {k: meta.get(k) for k in ("next_frame", "frames", "csv", "csv_crc32", "checkpoint_every",
+                                       "next_checkpoint", "wall_time_s", "case_file_sha")}
     resume["restarts"] = int(meta.get("restarts", 0)) + 1
     resume["last_checkpoint"] = meta["time"]
     resume["history"] = arrays["history"]
@@ -467,5 +417,55 @@ def resume_run(out_dir: Path, device: wp.DeviceLike = None, writers: Sequence[Fr
     if meta.get("history_columns") != cols:
         raise CaseError(f"{out_dir / CHECKPOINT_NAME}: output columns {meta.get('history_columns')} do not match "
                         f"the case's {cols}; allowed: a checkpoint of this case")
-    log.info("resuming %s at t = %.6g s (frame %d)", case.name, sim.time, resume["next_frame"])
+    log.info("resuming %s at t = %.6g s (frame %d) with the case and motion stored in the checkpoint",
+             case.name, sim.time, resume["next_frame"])
     return _Run(sim, out_dir, writers, progress, every, resume=resume).run()
+
+
+# -- what a resume takes from the checkpoint ----------------------------------------------
+_TABLE = "motion_table."
+
+
+def _motion_table_arrays(motion) -> dict[str, np.ndarray]:
+    """A motion table's samples, to keep in the checkpoint (a resume must not re-read the CSV)."""
+    if not isinstance(motion, TableMotion):
+        return {}
+    return {f"{_TABLE}time": motion.time, **{f"{_TABLE}{k}": v for k, v in motion.columns.items()}}
+
+
+def _stored_motion(case: Case, arrays: dict[str, np.ndarray], meta: dict):
+    """The motion the interrupted run used: a table from the checkpoint (warning when the CSV on disk
+    now differs or is gone), otherwise the case's own (None: no table)."""
+    if f"{_TABLE}time" not in arrays:
+        return None
+    table = case.data.get("motion") or {}
+    stored = TableMotion(arrays[f"{_TABLE}time"],
+                         {k[len(_TABLE):]: v for k, v in arrays.items() if k.startswith(_TABLE) and k != f"{_TABLE}time"},
+                         pivot=table.get("pivot", (0.0, 0.0, 0.0)), source="motion table stored in the checkpoint")
+    path = Path(case.base_dir) / str(table.get("file", ""))
+    try:
+        on_disk = TableMotion.from_csv(path)
+        same = (np.array_equal(on_disk.time, stored.time) and on_disk.columns.keys() == stored.columns.keys()
+                and all(np.array_equal(on_disk.columns[k], stored.columns[k]) for k in stored.columns))
+    except CaseError:
+        same = False
+    if not same:
+        log.warning("the motion table %s changed (or is gone) since the run started: the resume uses the table "
+                    "stored in the checkpoint", path)
+    return stored
+
+
+def _file_sha(source) -> str | None:
+    """SHA-256 of the case file ``source`` (None for a built-in case or a missing file)."""
+    path = Path(str(source))
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    except OSError:
+        return None
+
+
+def _warn_edited_case(case: Case, meta: dict) -> None:
+    before = meta.get("case_file_sha")
+    if before is not None and _file_sha(meta.get("case_source", "")) != before:
+        log.warning("%s was edited (or removed) since the run started: the resume uses the case stored in the "
+                    "checkpoint", meta.get("case_source"))

@@ -48,14 +48,15 @@ class Simulation:
     depends on.
     """
 
-    def __init__(self, case: Case, device: wp.DeviceLike = None) -> None:
-        """``case``: a :class:`warp_isph.case.Case`; device: a Warp device (None = Warp's default)."""
+    def __init__(self, case: Case, device: wp.DeviceLike = None, motion: MotionSource | None = None) -> None:
+        """``case``: a :class:`warp_isph.case.Case`; device: a Warp device (None = Warp's default);
+        motion: a source that replaces the case's ``[motion]`` (a resume's stored table)."""
         self.case = case
         model = case.model(device)
         config = case.solver_config()
         numerics = case.data["numerics"]
-        self._build(model, config, lambda solver: case.probes(solver), case.motion(), numerics["dt"],
-                    numerics.get("dt_min", 0.0))
+        self._build(model, config, lambda solver: case.probes(solver), motion if motion is not None else case.motion(),
+                    numerics["dt"], numerics.get("dt_min", 0.0))
 
     @classmethod
     def from_model(cls, model: Model, config: SolverConfig | None = None, *, wave_probes: Sequence[WaveProbe] = (),

@@ -1,0 +1,97 @@
+"""The run folder: one writer at a time, a refused resume changes nothing, a resume uses what the run used."""
+
+import filecmp
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from warp_isph import cli
+from warp_isph.case import Case
+from warp_isph.errors import CaseError
+from warp_isph.run_files import LOCK_NAME
+from warp_isph.runner import resume_run, run_case
+
+SHORT = ["numerics.spacing=0.005", "numerics.end_time=0.06", "output.interval=0.005", "output.report=false"]
+
+
+class _SigtermAt:
+    """Sends SIGTERM to this process when frame ``n`` is written (the run stops with a checkpoint)."""
+
+    def __init__(self, n: int):
+        self.n = n
+
+    def open(self, info):
+        pass
+
+    def write(self, frame):
+        if frame.index == self.n:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    def close(self):
+        pass
+
+
+def _interrupted(tmp_path, case):
+    summary = run_case(case, tmp_path, writers=[_SigtermAt(4)], progress=False)
+    assert summary["status"] == "interrupted"
+    return {name: (tmp_path / name).read_bytes() for name in ("loads.csv", "probes.csv")}
+
+
+@pytest.mark.parametrize("damage", ["prepend", "same_length"])
+def test_a_refused_resume_leaves_the_csvs_as_they_were(tmp_path, capsys, damage):
+    before = _interrupted(tmp_path, Case.load("cosine-sloshing", SHORT))
+    data = before["loads.csv"]
+    if damage == "prepend":
+        data = b"abc" + data
+    else:                                   # one digit of the first data row changed, same length
+        k = data.index(b"\n0.0") + 6
+        data = data[:k] + (b"7" if data[k:k + 1] != b"7" else b"8") + data[k + 1:]
+    (tmp_path / "loads.csv").write_bytes(data)
+    rc = cli.main(["resume", str(tmp_path), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "loads.csv" in err and "Traceback" not in err
+    assert (tmp_path / "loads.csv").read_bytes() == data                 # nothing cut
+    assert (tmp_path / "probes.csv").read_bytes() == before["probes.csv"]
+
+
+def test_a_folder_in_use_is_refused_and_a_stale_lock_taken_over(tmp_path, caplog, monkeypatch):
+    monkeypatch.setattr(logging.getLogger("warp_isph"), "propagate", True)     # the CLI may have turned it off
+    case = Case.load("cosine-sloshing", [*SHORT, "numerics.end_time=0.01"])
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (tmp_path / LOCK_NAME).write_text(f'{{"pid": {holder.pid}, "host": "{socket.gethostname()}", '
+                                          '"started": "earlier"}')
+        with pytest.raises(CaseError, match=f"another warp-isph run \\(pid {holder.pid}"):
+            run_case(case, tmp_path, progress=False)
+        with pytest.raises(CaseError, match="another warp-isph run"):
+            resume_run(tmp_path)
+        assert not (tmp_path / "loads.csv").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    with caplog.at_level(logging.WARNING, logger="warp_isph"):
+        assert run_case(case, tmp_path, progress=False)["status"] == "completed"
+    assert "taking over the lock of a run that is gone" in caplog.text
+    assert not (tmp_path / LOCK_NAME).exists()                           # released
+
+
+def test_a_resume_uses_the_motion_table_the_run_used(tmp_path, caplog, monkeypatch):
+    monkeypatch.setattr(logging.getLogger("warp_isph"), "propagate", True)
+    table = tmp_path / "motion.csv"
+    rows = [f"{0.01 * k:.2f},{0.002 * (0.01 * k) ** 2 / 0.01:.8f}" for k in range(12)]
+    table.write_text("time,surge\n" + "\n".join(rows) + "\n")
+    over = [*SHORT, "motion.kind=table", f'motion.file="{table}"']
+    ref, run = tmp_path / "reference", tmp_path / "run"
+    assert run_case(Case.load("cosine-sloshing", over), ref, progress=False)["status"] == "completed"
+    _interrupted(run, Case.load("cosine-sloshing", over))
+    table.write_text("time,surge\n" + "\n".join(f"{0.01 * k:.2f},0.05" for k in range(12)) + "\n")
+    with caplog.at_level(logging.WARNING, logger="warp_isph"):
+        assert resume_run(run)["status"] == "completed"
+    assert "changed (or is gone) since the run started: the resume uses the table stored" in caplog.text
+    for name in ("loads.csv", "probes.csv"):
+        assert filecmp.cmp(ref / name, run / name, shallow=False), name
