@@ -39,25 +39,6 @@ def _motion(t: float):
         [0, 0, 0, -a * w * w * math.sin(w * t), 0, 0]
 
 
-def _array_bytes(obj, seen=None) -> int:
-    """Bytes of the Warp arrays reachable from ``obj``'s attributes (one level of containers)."""
-    import warp as wp
-
-    seen = set() if seen is None else seen
-    total = 0
-    for value in vars(obj).values():
-        items = value.values() if isinstance(value, dict) else (value if isinstance(value, (list, tuple)) else [value])
-        for v in items:
-            if isinstance(v, wp.array) and id(v) not in seen:
-                seen.add(id(v))
-                total += v.capacity
-            elif hasattr(v, "__dict__") and not isinstance(v, (type, wp.array)) and type(v).__module__.startswith(
-                    "warp_isph") and id(v) not in seen:
-                seen.add(id(v))
-                total += _array_bytes(v, seen)
-    return total
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--spacing", type=float, default=0.004)
@@ -72,6 +53,7 @@ def main(argv=None) -> int:
     from warp_isph import ModelBuilder, Tank
     from warp_isph.coupling import CoupledTank
     from warp_isph.kinematics import quintic_hermite
+    from warp_isph.memory import held_bytes
 
     build = lambda: ModelBuilder(Tank(size=(0.1, 0.065), plane="yz"), args.spacing).fill(0.05).finalize("cpu")  # noqa: E731
     h, n = args.step, args.ship_steps
@@ -129,7 +111,7 @@ def main(argv=None) -> int:
             a.advance(h, *_motion((k + 2) * h))
             b.advance(h, *_motion((k + 2) * h))
         times["pair"].append((time.perf_counter() - w0) / n)
-    mem = _array_bytes(tank.sim)
+    mem = held_bytes(tank.sim)
     med = {k: statistics.median(v) for k, v in times.items()}
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=HERE).stdout.strip()

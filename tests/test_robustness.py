@@ -264,11 +264,16 @@ def test_resume_without_checkpoint(tmp_path, capsys):
                    "interrupted or ran with --checkpoint-every\n")
 
 
-def test_resume_damaged_checkpoint(tmp_path, capsys):
-    (tmp_path / CHECKPOINT_NAME).write_bytes(b"not a zip file")
+@pytest.mark.parametrize("content", ["garbage", "pickled"])
+def test_resume_damaged_checkpoint(tmp_path, capsys, content):
+    path = tmp_path / CHECKPOINT_NAME
+    if content == "garbage":
+        path.write_bytes(b"not a zip file")
+    else:                               # an npz holding a pickled object: never unpickled
+        np.savez(path, meta=np.array([{"a": 1}], dtype=object))
     rc, _, err = _cli(capsys, "resume", str(tmp_path))
-    assert rc == 2 and err.startswith(f"error: {tmp_path / CHECKPOINT_NAME}: unreadable checkpoint (")
-    assert err.count("\n") == 1
+    assert rc == 2 and err.startswith(f"error: {path}: damaged or not a warp-isph checkpoint")
+    assert err.count("\n") == 1 and "pickle" not in err
 
 
 def test_debug_shows_the_traceback(tmp_path):

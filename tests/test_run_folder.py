@@ -95,3 +95,48 @@ def test_a_resume_uses_the_motion_table_the_run_used(tmp_path, caplog, monkeypat
     assert "changed (or is gone) since the run started: the resume uses the table stored" in caplog.text
     for name in ("loads.csv", "probes.csv"):
         assert filecmp.cmp(ref / name, run / name, shallow=False), name
+
+
+def test_a_case_file_with_a_byte_order_mark_reads(tmp_path):
+    from warp_isph.case import builtin_cases
+
+    plain = builtin_cases()["cosine-sloshing"]
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + plain.read_bytes())
+    assert Case.load(str(path)).to_dict() == Case.load(str(plain)).to_dict()
+
+
+def test_zero_gravity_runs_and_reports_no_sloshing_fit(tmp_path):
+    case = Case.load("cosine-sloshing", ["numerics.spacing=0.005", "numerics.end_time=0.6", "output.interval=0.02",
+                                         "gravity=0"])
+    summary = run_case(case, tmp_path, progress=False)
+    assert summary["status"] == "completed" and summary.get("sloshing_fit") is None
+    assert (tmp_path / "report.png").is_file()
+
+
+def test_a_run_of_millions_of_steps_is_warned_about_up_front(tmp_path, caplog, monkeypatch):
+    monkeypatch.setattr(logging.getLogger("warp_isph"), "propagate", True)
+    over = ["numerics.spacing=0.005", "numerics.dt=1e-9", "output.interval=1e-8", "output.report=false"]
+    with caplog.at_level(logging.WARNING, logger="warp_isph"):
+        assert run_case(Case.load("cosine-sloshing", [*over, "numerics.end_time=3e-8"]), tmp_path / "a",
+                        progress=False)["status"] == "completed"
+        assert "time steps of" not in caplog.text                    # 30 steps
+        summary = run_case(Case.load("cosine-sloshing", [*over, "numerics.end_time=0.05"]), tmp_path / "b",
+                           writers=[_SigtermAt(1)], progress=False)
+    assert summary["status"] == "interrupted"
+    assert "about 5e+07 time steps of 1e-09 s to reach t = 0.05 s" in caplog.text
+
+
+def test_a_model_too_big_for_memory_is_refused_before_allocating():
+    """The solver's estimate of its arrays is within 25 % of what a small solver holds, and a
+    billion particles are refused with a clear error (not MemoryError)."""
+    import warp as wp
+
+    from warp_isph import ModelBuilder, SolverISPH, Tank
+    from warp_isph.memory import check_fits, held_bytes, solver_bytes
+
+    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
+    solver = SolverISPH(model)
+    assert solver_bytes(model.n, solver.max_nbrs) == pytest.approx(held_bytes(solver), rel=0.25)
+    with pytest.raises(CaseError, match="particles need about .* GB of memory, more than the .* coarser numerics"):
+        check_fits(10 ** 9, solver.max_nbrs, wp.get_device("cpu"), 1e-5)

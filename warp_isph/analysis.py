@@ -120,7 +120,7 @@ def free_sloshing_fit(case_data: Mapping[str, Any],
     Fitted (:func:`fit_damped_harmonic`) on the liquid's centre of gravity along the tank's
     first horizontal axis (``cog_x``, or ``cog_y`` for a y-z section): an integral of the whole
     liquid, independent of where a probe stands. The wave probes' fits are reported beside it.
-    None for other runs or a record shorter than 1.5 linear periods.
+    None for other runs, zero gravity or a record shorter than 1.5 linear periods.
 
     case_data: a resolved case (:meth:`warp_isph.case.Case.to_dict`); history: output
     columns by name (``time`` [s], ``cog_x``/``cog_y`` [m], probe names). Returns the fit
@@ -132,6 +132,8 @@ def free_sloshing_fit(case_data: Mapping[str, Any],
     if f["surface"] != "cosine" or f["surface_mode"] != 1 or f["surface_amplitude"] == 0.0:
         return None
     if motion and motion.get("kind", "none") != "none":
+        return None
+    if not case_data["gravity"] > 0.0:      # without gravity the liquid does not slosh: no period
         return None
     t = np.asarray(history["time"], dtype=np.float64)
     keep = t > 0.0          # the loads (and centre of gravity) are those of a step: none at t = 0

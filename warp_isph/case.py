@@ -393,7 +393,7 @@ class Case:
             raise CaseError(f"{text_source}: unknown case; allowed: a built-in case ({_fmt_allowed(builtins)}) "
                             "or the path of a .toml file")
         try:
-            raw = tomllib.loads(path.read_text(encoding="utf-8"))
+            raw = tomllib.loads(path.read_text(encoding="utf-8-sig"))   # a UTF-8 byte-order mark is fine
         except tomllib.TOMLDecodeError as exc:
             raise CaseError(f"{source}: not valid TOML: {exc}; allowed: a TOML file "
                             "(https://toml.io)") from None

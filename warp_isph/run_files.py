@@ -74,9 +74,9 @@ def read_checkpoint(out_dir: Path) -> tuple[dict[str, np.ndarray], dict]:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
         meta = json.loads(str(arrays.pop("meta")))
-    except Exception as exc:  # noqa: BLE001 - any damage is the same message
-        raise CaseError(f"{path}: unreadable checkpoint ({type(exc).__name__}: {exc}); allowed: a checkpoint "
-                        "written by warp-isph") from None
+    except Exception:  # noqa: BLE001 - any damage is the same message
+        raise CaseError(f"{path}: damaged or not a warp-isph checkpoint (cannot be read as one); allowed: a "
+                        "checkpoint written by warp-isph (rerun the case with warp-isph run)") from None
     if meta.get("format") != CHECKPOINT_FORMAT or meta.get("version") != CHECKPOINT_VERSION:
         raise CaseError(f"{path}: not a warp_isph checkpoint of version {CHECKPOINT_VERSION}; allowed: a "
                         "checkpoint written by this version of warp-isph")

@@ -47,6 +47,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 _CSV_NAMES = ("loads.csv", "probes.csv")
+LONG_RUN_STEPS = 1.0e6           # a run estimated to need more steps than this is warned about up front
 
 
 # -- checkpoint files ------------------------------------------------------------
@@ -240,6 +241,11 @@ class _Run:
         status, reason, error = "completed", None, None
         opened = []
         write_json(self.out_dir / "summary.json", self.summary("running", None))
+        steps = (self.end - sim.time) / sim.first_dt if sim.first_dt > 0.0 else math.inf
+        if steps > LONG_RUN_STEPS:
+            log.warning("about %.3g time steps of %.3g s to reach t = %.6g s: this run may take very long (a step "
+                        "takes milliseconds or more); check numerics.dt, fluid.viscosity and gravity, or Ctrl-C "
+                        "(the run stops with a checkpoint)", steps, sim.first_dt, self.end)
         try:
             info = sim.run_info(self.interval)
             for w in [self.csv, *self.writers]:

@@ -111,10 +111,9 @@ class Simulation:
         init[_hk.FIRST_OUT] = np.iinfo(np.int32).max
         self._health_init = wp.array(init, dtype=wp.int32, device=self.model.device)
         self._bounds = self._tank_bounds()
-        self.dt_floor = 0.0
-        if self.fixed_dt <= 0.0:
-            self.dt_floor = dt_min if dt_min > 0.0 else DT_FLOOR_FACTOR * self.solver.stable_dt(self.state,
-                                                                                                 self.control)
+        stable = self.solver.stable_dt(self.state, self.control)
+        self.first_dt = self.fixed_dt if self.fixed_dt > 0.0 else stable    # [s], for run-length estimates
+        self.dt_floor = 0.0 if self.fixed_dt > 0.0 else (dt_min if dt_min > 0.0 else DT_FLOOR_FACTOR * stable)
 
     def _warn_moving_start(self, sample) -> None:
         """The liquid starts at rest *in the tank frame*: a tank already moving at t = 0 starts

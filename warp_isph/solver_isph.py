@@ -24,6 +24,7 @@ import warp as wp
 
 from .config import NEIGHBOUR_SKIN, SolverConfig, relaxation_step, scheme
 from .errors import CaseError
+from .memory import check_fits
 from .kernels import neighbours as KN
 from .kernels import shifting as KSH
 from .kernels import step as KS
@@ -71,6 +72,7 @@ class SolverISPH:
         else:
             ball = math.pi * (self.radius / dx) ** 2 if model.dim == 2 else 4.0 / 3.0 * math.pi * (self.radius / dx) ** 3
             self.max_nbrs = int(math.ceil(1.6 * ball)) + 8
+        check_fits(n, self.max_nbrs, dev, dx)
         nchunks = cfg.reductions or (1 if dev.is_cpu else 1024)
 
         # neighbour grid: cells of the support radius 2h
