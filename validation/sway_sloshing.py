@@ -51,6 +51,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
+from warp_isph.analysis import fit_forced_harmonic, linear_sway_force_ratio  # noqa: E402
+
 log = logging.getLogger("validation.sway_sloshing")
 
 G, RHO = 9.81, 1000.0
@@ -80,9 +82,7 @@ def series_eta(t, sigma, x_from_wall: float = 0.0, amp: float = AMP) -> np.ndarr
 
 def steady_force_ratio(sigma: float) -> float:
     """F / (m_l sigma^2 A) of the steady linear solution."""
-    s = SIGMA_MODES
-    return float(1.0 + np.sum(8.0 * np.tanh(K_MODES * DEPTH) / (math.pi**3 * I_MODES**3 * DEPTH / L)
-                              * sigma**2 / (s**2 - sigma**2)))
+    return linear_sway_force_ratio(sigma, L, DEPTH, G, N_MODES)
 
 
 def linear_response(motion, t_end: float, x_from_wall: float, dt: float = 2.0e-4):
@@ -150,25 +150,9 @@ def xcorr_lag(t, a, b, max_lag: float = 0.3) -> float:
 
 
 def fit_forced_amplitude(t, f, sigma: float, omega_free: list[float]) -> dict:
-    """Least squares f ~ c + a sin(sigma t) + b cos(sigma t) + free modes; the free first
-    mode's frequency is scanned (+-10 %) for the best fit."""
-    best = None
-    for scale in np.linspace(0.9, 1.1, 81):
-        cols = [np.ones_like(t), np.sin(sigma * t), np.cos(sigma * t)]
-        for k, w in enumerate(omega_free):
-            w = w * scale if k == 0 else w
-            cols += [np.sin(w * t), np.cos(w * t)]
-        a = np.stack(cols, axis=1)
-        coef, *_ = np.linalg.lstsq(a, f, rcond=None)
-        res = float(np.sqrt(np.mean((a @ coef - f) ** 2)))
-        if best is None or res < best["residual_rms"]:
-            best = {"residual_rms": res, "coef": coef, "omega_1_scale": float(scale)}
-    c = best["coef"]
-    return {"amplitude": float(math.hypot(c[1], c[2])), "in_phase": float(c[1]), "quadrature": float(c[2]),
-            "phase_deg": float(math.degrees(math.atan2(c[2], c[1]))), "offset": float(c[0]),
-            "free_mode_1_amplitude": float(math.hypot(c[3], c[4])),
-            "free_mode_1_frequency_rad_s": float(omega_free[0] * best["omega_1_scale"]),
-            "residual_rms": best["residual_rms"]}
+    """Least squares f ~ c + a sin(sigma t) + b cos(sigma t) + free modes (the free first
+    mode's frequency scanned +-10 %): :func:`warp_isph.analysis.fit_forced_harmonic`."""
+    return fit_forced_harmonic(t, f, sigma, omega_free)
 
 
 def check_reference() -> dict:

@@ -160,3 +160,52 @@ def free_sloshing_fit(case_data: Mapping[str, Any],
             probes[p["name"]] = summary(fit_damped_harmonic(t, y, T1))
     return {"measure": measure, **summary(fit), "period_linear_s": T1, "period_third_order_s": T3,
             "periods_fitted": float(t[-1] / fit["period"]), "probes": probes, "fit": fit}
+
+
+def linear_sway_force_ratio(sigma: float, L: float, h: float, g: float = 9.81, modes: int = 200) -> float:
+    """Faltinsen (1978): the steady horizontal force of a rectangular tank (length ``L``, depth ``h``
+    [m]) swayed as A sin(sigma t) [rad/s], over that of the frozen liquid m_l sigma^2 A:
+    1 + sum_i 8 tanh(k_i h) / (pi^3 i^3 h / L) sigma^2 / (sigma_i^2 - sigma^2), odd i, k_i = i pi / L.
+    Signed (negative above the first resonance: the force is then opposite to the frozen liquid's)."""
+    i = 2 * np.arange(modes) + 1
+    k = i * math.pi / L
+    s2 = g * k * np.tanh(k * h)
+    return float(1.0 + np.sum(8.0 * np.tanh(k * h) / (math.pi**3 * i**3 * h / L) * sigma**2 / (s2 - sigma**2)))
+
+
+def fit_forced_harmonic(t: np.ndarray, y: np.ndarray, sigma: float, omega_free: Sequence[float],
+                        phase0: float = 0.0, scan: float = 0.1) -> dict[str, float]:
+    """Least squares y ~ c + a sin(sigma t + phase0) + b cos(sigma t + phase0) + free modes.
+
+    t [s], y: samples (n,); sigma: the forcing frequency [rad/s]; omega_free: free-mode
+    frequencies [rad/s] fitted beside it (the first scanned within +-``scan`` for the best
+    fit), so that the free sloshing a start leaves does not pollute the forced part;
+    phase0: the displacement's phase [rad]. Returns amplitude (units of y), phase_deg (of the
+    forced part relative to the displacement sin(sigma t + phase0), in (-180, 180]),
+    in_phase, quadrature, offset, free_mode_1_amplitude, free_mode_1_frequency_rad_s,
+    residual_rms. ValueError for fewer samples than unknowns.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(y)
+    t, y = t[ok], y[ok]
+    if len(t) < 3 + 2 * len(omega_free) + 2:
+        raise ValueError(f"fit_forced_harmonic: {len(t)} samples are too few")
+    best = None
+    scales = np.linspace(1.0 - scan, 1.0 + scan, 81) if omega_free else [1.0]
+    for scale in scales:
+        cols = [np.ones_like(t), np.sin(sigma * t + phase0), np.cos(sigma * t + phase0)]
+        for k, w in enumerate(omega_free):
+            w = w * scale if k == 0 else w
+            cols += [np.sin(w * t), np.cos(w * t)]
+        a = np.stack(cols, axis=1)
+        coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+        res = float(np.sqrt(np.mean((a @ coef - y) ** 2)))
+        if best is None or res < best["residual_rms"]:
+            best = {"residual_rms": res, "coef": coef, "scale": float(scale)}
+    c = best["coef"]
+    free = (float(math.hypot(c[3], c[4])), float(omega_free[0] * best["scale"])) if omega_free else (0.0, 0.0)
+    return {"amplitude": float(math.hypot(c[1], c[2])), "in_phase": float(c[1]), "quadrature": float(c[2]),
+            "phase_deg": float(math.degrees(math.atan2(c[2], c[1]))), "offset": float(c[0]),
+            "free_mode_1_amplitude": free[0], "free_mode_1_frequency_rad_s": free[1],
+            "residual_rms": best["residual_rms"]}

@@ -1,4 +1,4 @@
-"""Command line: ``warp-isph run | resume | cases | usd-check | fmu``.
+"""Command line: ``warp-isph run | resume | cases | usd-check | fmu | sweep``.
 
 Exit codes: 0 success, 1 the run failed (blow-up, divergence; outputs kept),
 2 bad input (case file, override, arguments, checkpoint), 130 interrupted
@@ -57,6 +57,20 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("case")
     f.add_argument("-o", "--output", default="tank.fmu")
     f.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    w = sub.add_parser("sweep", help="run a case over a grid of parameters on a Dask cluster", parents=[common])
+    w.add_argument("case")
+    w.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2|KEY=START:STOP:N",
+                   help="a varied key and its values (repeatable; the grid is their product)")
+    w.add_argument("--zip", action="store_true", help="vary the lists side by side instead of their product")
+    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    w.add_argument("--out", required=True, help="the sweep's folder (one subfolder per point)")
+    g = w.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing dask scheduler, tcp://HOST:PORT")
+    w.add_argument("--device", default="cpu", help="cpu or cuda[:N] on the workers (default cpu)")
+    w.add_argument("--steady-periods", type=int, default=3,
+                   help="forcing periods the load amplitudes are fitted over (default 3)")
+    w.add_argument("--no-progress", action="store_true")
     return p
 
 
@@ -184,6 +198,26 @@ def _cmd_fmu(args) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(args) -> int:
+    from .sweep import parse_vary, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise CaseError(f"--workers {args.workers}: allowed: an integer >= 1")
+    if args.steady_periods < 1:
+        raise CaseError(f"--steady-periods {args.steady_periods}: allowed: an integer >= 1")
+    vary = [parse_vary(v) for v in args.vary]
+    out = Path(args.out)
+    rows = run_sweep(args.case, vary, out, overrides=args.overrides, zipped=args.zip, workers=args.workers,
+                     scheduler=args.scheduler, device=args.device, steady_periods=args.steady_periods,
+                     progress=False if args.no_progress else None)
+    ok = sum(1 for r in rows if r["status"] == "completed")
+    print(f"sweep: {ok} of {len(rows)} points completed; table {out / 'sweep.csv'}")
+    for r in rows:
+        if r["status"] != "completed":
+            print(f"  {r['status']}: {', '.join(f'{k}={r[k]}' for k, _ in vary)}: {r['reason']}")
+    return EXIT_OK if ok == len(rows) else EXIT_FAILED
+
+
 class _StderrHandler(logging.Handler):
     """Writes to whatever sys.stderr is when a record comes (so repeated in-process calls work)."""
 
@@ -220,7 +254,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     wp.config.log_level = wp.LOG_INFO if debug else wp.LOG_WARNING
     _setup_logging(debug)
     commands = {"run": _cmd_run, "resume": _cmd_resume, "cases": _cmd_cases, "usd-check": _cmd_usd_check,
-                "fmu": _cmd_fmu}
+                "fmu": _cmd_fmu, "sweep": _cmd_sweep}
     try:
         return commands[args.command](args)
     except CaseError as exc:
