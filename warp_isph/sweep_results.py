@@ -155,7 +155,7 @@ def write_results(spec: dict, summaries: dict[str, dict], out_dir: Path, steady_
             f"fitted over the last {steady_periods} forcing periods with the free modes 1 and 3; *_phase [deg]: "
             "relative to the displacement A sin(sigma t + phase), positive = the load leads",
             "period_s, period_error_vs_third_order, loss_per_period: free sloshing of the liquid's centre of gravity",
-            *orders]
+            f"code: {code_version()}", *orders]
     path = Path(out_dir) / "sweep.csv"
     with open(path, "w", newline="") as fh:
         for line in head:
@@ -169,6 +169,23 @@ def write_results(spec: dict, summaries: dict[str, dict], out_dir: Path, steady_
     except ImportError:
         log.warning("matplotlib is not installed: no sweep plots (pip install matplotlib)")
     return rows
+
+
+def code_version() -> str:
+    """warp_isph's version and, in a git checkout, its commit (``+dirty`` with local changes)."""
+    import subprocess
+
+    from . import __version__
+
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True,
+                             timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        sha, dirty = "", ""
+    return f"warp_isph {__version__}" + (f", commit {sha}{'+dirty' if dirty else ''}" if sha else "")
 
 
 def _sets(values: dict) -> list[str]:
@@ -201,7 +218,7 @@ def _rao(spec: dict, rows: list[dict], keys: list[str], path: Path) -> None:
 
     rows = [r for r in rows if "sigma_over_omega1" in r]
     name = max(LOADS[:3], key=lambda n: max(abs(r.get(f"{n}_amp", 0.0)) for r in rows))
-    others = [k for k in keys if k not in ("motion.period",)]
+    others = [] if spec.get("zip") else [k for k in keys if k != "motion.period"]   # zipped: one curve
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
@@ -211,7 +228,7 @@ def _rao(spec: dict, rows: list[dict], keys: list[str], path: Path) -> None:
         x = [r["sigma_over_omega1"] for r in rs]
         label = ", ".join(f"{k}={v}" for k, v in zip(others, group)) or "warp_isph"
         ax1.plot(x, [r[f"{name}_amp"] for r in rs], "o-", label=label)
-        ax2.plot(x, [r[f"{name}_phase"] for r in rs], "o-")
+        ax2.plot(x, np.degrees(np.unwrap(np.radians([r[f"{name}_phase"] for r in rs]))), "o-")
     case = Case.load(spec["case"], [*spec["overrides"], *_sets({k: rows[0][k] for k in keys})]).to_dict()
     forcing = _forcing(case)
     if forcing and forcing["dof"] in ("surge", "sway"):

@@ -1,0 +1,69 @@
+"""Sweep throughput: the same points one after another, then on a LocalCluster of N workers.
+
+Both sides run the same ``--points`` points of a case (the seed case at ``--spacing``, each
+point a different CFL number so that no two are identical) through
+:func:`warp_isph.sweep.run_sweep`: first with a 1-worker cluster (the points one after another),
+then with ``--workers`` workers, each in a fresh folder. Throughput = points / wall time; the
+ratio is the speed-up the cluster gives on this machine.
+
+Usage: ``python benchmarks/sweep_bench.py [--points 4] [--workers 2] [--spacing 0.003] [--end 0.4]``.
+Prints both and writes ``benchmarks/results/sweep.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--points", type=int, default=4)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--spacing", type=float, default=0.003)
+    p.add_argument("--end", type=float, default=0.4)
+    p.add_argument("--json", type=Path, default=HERE / "results" / "sweep.json")
+    args = p.parse_args(argv)
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    from warp_isph.sweep import run_sweep
+
+    cfls = [round(0.20 + 0.01 * k, 4) for k in range(args.points)]
+    over = [f"numerics.spacing={args.spacing}", f"numerics.end_time={args.end}", "output.report=false"]
+    result = {"commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                       cwd=HERE).stdout.strip(),
+              "machine": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+              "case": "cosine-sloshing", "overrides": over, "points": args.points, "varied": {"numerics.cfl": cfls}}
+    root = Path(tempfile.mkdtemp(prefix="sweep_bench_"))
+    try:
+        for label, workers in (("one_after_another", 1), (f"{args.workers}_workers", args.workers)):
+            t0 = time.perf_counter()
+            rows = run_sweep("cosine-sloshing", [("numerics.cfl", cfls)], root / label, overrides=over,
+                             workers=workers, progress=False)
+            wall = time.perf_counter() - t0
+            assert all(r["status"] == "completed" for r in rows), rows
+            result[label] = {"wall_s": wall, "points_per_hour": 3600.0 * args.points / wall,
+                             "run_wall_s_mean": sum(r["wall_time_s"] for r in rows) / len(rows)}
+            print(f"{label:20s} {wall:7.1f} s wall, {result[label]['points_per_hour']:7.1f} points/h "
+                  f"(a point's own run: {result[label]['run_wall_s_mean']:.1f} s)")
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    result["speed_up"] = result["one_after_another"]["wall_s"] / result[f"{args.workers}_workers"]["wall_s"]
+    print(f"speed-up with {args.workers} workers: {result['speed_up']:.2f}x")
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
