@@ -127,3 +127,5 @@ def test_faltinsen_force_ratio_and_observed_order():
     rows = [{"numerics.spacing": dx, "status": "completed", "e": 1.0 + 3.0 * dx ** 2} for dx in (0.004, 0.002, 0.001)]
     (line,) = observed_orders(rows, ["numerics.spacing"], ["e"])
     assert "e 2.00" in line
+    rows[1]["e"] = 0.5                                                # down, then up: no order
+    assert "e not monotone" in observed_orders(rows, ["numerics.spacing"], ["e"])[0]

@@ -97,7 +97,8 @@ def point_figures(case_data: dict, point_dir: Path, summary: dict, steady_period
 
 def observed_orders(rows: list[dict], keys: list[str], figures: list[str]) -> list[str]:
     """Richardson's observed order p = ln(|f1 - f2| / |f2 - f3|) / ln(r) for each figure, per group
-    of the other varied keys, from the three finest spacings in constant ratio r (header lines)."""
+    of the other varied keys, from the three finest spacings in constant ratio r (header lines);
+    "not monotone" where the two differences have opposite signs."""
     if "numerics.spacing" not in keys:
         return []
     others = [k for k in keys if k != "numerics.spacing"]
@@ -120,9 +121,11 @@ def observed_orders(rows: list[dict], keys: list[str], figures: list[str]) -> li
             vals = [r.get(fig) for r in rs]
             if any(not isinstance(v, float) or not math.isfinite(v) for v in vals):
                 continue
-            d1, d2 = abs(vals[0] - vals[1]), abs(vals[1] - vals[2])
-            p = math.log(d1 / d2) / math.log(ratio) if d1 > 0 and d2 > 0 else math.nan
-            parts.append(f"{fig} {p:.2f}")
+            e1, e2 = vals[0] - vals[1], vals[1] - vals[2]
+            if e1 * e2 <= 0.0:          # the differences change sign: no asymptotic range, no order
+                parts.append(f"{fig} not monotone")
+                continue
+            parts.append(f"{fig} {math.log(abs(e1 / e2)) / math.log(ratio):.2f}")
         if parts:
             lines.append(f"observed order (Richardson, spacings {', '.join(f'{d:g}' for d in dx)} m"
                          + (f"; {label}" if label else "") + "): " + ", ".join(parts))
