@@ -6,7 +6,7 @@ point a different CFL number so that no two are identical) through
 then with ``--workers`` workers, each in a fresh folder. Throughput = points / wall time; the
 ratio is the speed-up the cluster gives on this machine.
 
-Usage: ``python benchmarks/sweep_bench.py [--points 4] [--workers 2] [--spacing 0.003] [--end 0.4]``.
+Usage: ``python benchmarks/sweep_bench.py [--points 4] [--workers 2] [--spacing 0.0025] [--end 1.0]``.
 Prints both and writes ``benchmarks/results/sweep.json``.
 """
 
@@ -29,8 +29,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--points", type=int, default=4)
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--spacing", type=float, default=0.003)
-    p.add_argument("--end", type=float, default=0.4)
+    p.add_argument("--spacing", type=float, default=0.0025)
+    p.add_argument("--end", type=float, default=1.0)
     p.add_argument("--json", type=Path, default=HERE / "results" / "sweep.json")
     args = p.parse_args(argv)
     import warp as wp
