@@ -1,4 +1,4 @@
-"""Command line: ``warp-isph run | resume | cases | usd-check | fmu | sweep``.
+"""Command line: ``warp-isph run | resume | cases | usd-check | fmu | sweep | rom``.
 
 Exit codes: 0 success, 1 the run failed (blow-up, divergence; outputs kept),
 2 bad input (case file, override, arguments, checkpoint), 130 interrupted
@@ -53,10 +53,24 @@ def _parser() -> argparse.ArgumentParser:
     u = sub.add_parser("usd-check", help="validate a USD stage written by warp-isph and summarise it",
                        parents=[common])
     u.add_argument("path")
-    f = sub.add_parser("fmu", help="build an FMI 2.0 co-simulation FMU of a case", parents=[common])
-    f.add_argument("case")
+    f = sub.add_parser("fmu", help="build an FMI 2.0 co-simulation FMU of a case (or of a ROM)", parents=[common])
+    f.add_argument("case", nargs="?", default=None)
+    f.add_argument("--rom", default=None, metavar="ROM_JSON", help="build the reduced-order tank's FMU "
+                   "(numpy only) from the rom.json of warp-isph rom")
     f.add_argument("-o", "--output", default="tank.fmu")
     f.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    o = sub.add_parser("rom", help="identify a reduced-order tank (mass-spring-damper modes) from SPH runs",
+                       parents=[common])
+    o.add_argument("case")
+    o.add_argument("--out", required=True)
+    o.add_argument("--modes", type=int, default=3)
+    o.add_argument("--dof", choices=["surge", "sway"], default=None, help="3D tanks: the direction (default surge)")
+    o.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    og = o.add_mutually_exclusive_group()
+    og.add_argument("--workers", type=int, default=None)
+    og.add_argument("--scheduler", default=None, metavar="ADDRESS")
+    o.add_argument("--device", default="cpu")
+    o.add_argument("--no-progress", action="store_true")
     w = sub.add_parser("sweep", help="run a case over a grid of parameters on a Dask cluster", parents=[common])
     w.add_argument("case")
     w.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2|KEY=START:STOP:N",
@@ -189,12 +203,35 @@ def _cmd_usd_check(args) -> int:
 
 
 def _cmd_fmu(args) -> int:
+    if (args.case is None) == (args.rom is None):
+        raise CaseError("fmu: give a CASE or --rom ROM_JSON (one of them)")
     try:
         from warp_isph.adapters.fmi import build_fmu
+        from warp_isph.adapters.rom_fmu import build_rom_fmu
     except ImportError as exc:
         raise CaseError(f"fmu: {exc}; allowed: install the FMI extras (pip install warp-isph[fmi])") from None
+    if args.rom is not None:
+        if args.overrides:
+            raise CaseError("fmu --rom: --set applies to a case, not to a ROM")
+        path = build_rom_fmu(args.rom, args.output)
+        print(f"wrote {path}")
+        return EXIT_OK
     path = build_fmu(args.case, args.output, args.overrides)
     print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _cmd_rom(args) -> int:
+    from .rom_identify import identify
+
+    data = identify(args.case, Path(args.out), modes=args.modes, dof=args.dof, overrides=args.overrides,
+                    workers=args.workers, scheduler=args.scheduler, device=args.device,
+                    progress=False if args.no_progress else None)
+    m1, t1 = data["modes"][0], data["theory"]["modes"][0]
+    print(f"rom: {data['dof']}, mode 1 omega {m1['omega']:.4f} rad/s (theory {t1['omega']:.4f}), mass "
+          f"{m1['mass']:.4g} (theory {t1['mass']:.4g}), damping ratio {m1['damping_ratio']:.4f} +- "
+          f"{data['identification']['decay']['damping_ratio_uncertainty']:.4f}, height {m1['height']:.4f} m "
+          f"(theory {t1['height']:.4f}); {Path(args.out) / 'rom.json'}")
     return EXIT_OK
 
 
@@ -254,7 +291,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     wp.config.log_level = wp.LOG_INFO if debug else wp.LOG_WARNING
     _setup_logging(debug)
     commands = {"run": _cmd_run, "resume": _cmd_resume, "cases": _cmd_cases, "usd-check": _cmd_usd_check,
-                "fmu": _cmd_fmu, "sweep": _cmd_sweep}
+                "fmu": _cmd_fmu, "sweep": _cmd_sweep, "rom": _cmd_rom}
     try:
         return commands[args.command](args)
     except CaseError as exc:
