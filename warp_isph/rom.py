@@ -39,12 +39,11 @@ from typing import Mapping
 import numpy as np
 
 from .errors import CaseError
-from .kinematics import DOFS, frame_kinematics, pose_to_sname, to_sname
+from .kinematics import DOFS
 
 ROM_FORMAT = "warp_isph rom/1"
 INPUT_NAMES: tuple[str, ...] = DOFS + tuple(f"{d}_vel" for d in DOFS) + tuple(f"{d}_acc" for d in DOFS)
 OUTPUT_NAMES: tuple[str, ...] = ("fx", "fy", "fz", "mx", "my", "mz", "cog_x", "cog_y", "cog_z")
-SUBSTEPS_PER_PERIOD = 40
 
 
 def linear_modes(length: float, depth: float, liquid_mass: float, gravity: float = 9.81,
@@ -107,7 +106,7 @@ class RomSpec:
 class TankROM:
     """The reduced-order tank with the co-simulation interface of the SPH tank's
     :class:`~warp_isph.adapters.fmi.TankCoSimulation`: ``setup``, ``set_inputs``, ``do_step``
-    (inputs held over the step; RK4 sub-steps of at most 1/40 of the fastest mode's period),
+    (inputs held over the step; each mode's linear equation integrated exactly),
     ``get_outputs`` (fx..mz [N, N m; 2D per metre] about the reference point, tank axes, and
     cog_x..z [m]), ``get_state`` / ``set_state`` / ``serialize_state`` / ``deserialize_state``.
 
@@ -132,45 +131,97 @@ class TankROM:
         self.w = np.array([m["omega"] for m in s.modes])
         self.zeta = np.array([m.get("damping_ratio", 0.0) for m in s.modes])
         self.h = np.array([m["height"] for m in s.modes])
-        self.dt_max = 2.0 * math.pi / float(self.w.max()) / SUBSTEPS_PER_PERIOD if len(self.w) else math.inf
-        self.x = np.zeros((2, len(self.m)))            # modal displacement [m] and velocity [m/s]
+        self._m, self._w, self._zeta, self._h = (list(map(float, a)) for a in (self.m, self.w, self.zeta, self.h))
+        self._props: dict[float, list[tuple]] = {}
+        self._x = [0.0] * len(self._m)                 # modal displacements [m]
+        self._v = [0.0] * len(self._m)                 # and velocities [m/s]
         self._inputs = np.zeros(len(INPUT_NAMES))
         self.time: float | None = None
-        self._static = self._loads(np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((2, len(self.m))))
+        self._static = self.loads(self.frame([0.0] * 6, [0.0] * 6, [0.0] * 6), self._x, self._v)
         self._outputs: dict[str, float] = {}
 
-    # -- dynamics ---------------------------------------------------------------
-    def _body_force(self, k, z: np.ndarray) -> np.ndarray:
-        """(len(z), 3): g - a_O - omega_dot x r at r = (0, 0, z), tank axes."""
-        g_t = k.rotation.T @ np.array([0.0, 0.0, -self.spec.gravity])
-        r = np.zeros((len(z), 3))
-        r[:, 2] = z
-        return g_t - k.accel - np.cross(k.omega_dot, r)
+    # -- dynamics (plain floats: a step costs microseconds) ------------------------------
+    def frame(self, pose, vel, acc) -> tuple[list, list, list]:
+        """(g_t, a_O, omega_dot): gravity and the origin's acceleration [m/s^2] and the angular
+        acceleration [rad/s^2], tank axes (:func:`warp_isph.kinematics.frame_kinematics` in floats)."""
+        phi, th, psi = pose[3], pose[4], pose[5]
+        cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
+        r = ((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf),
+             (sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf),
+             (-st, ct * sf, ct * cf))
+        fd, td, pd = vel[3], vel[4], vel[5]
+        w = (fd - st * pd, cf * td + ct * sf * pd, -sf * td + ct * cf * pd)
+        fa, ta, pa = acc[3], acc[4], acc[5]
+        wd = (fa - st * pa - ct * td * pd,
+              cf * ta + ct * sf * pa - sf * fd * td + (-st * td * sf + ct * cf * fd) * pd,
+              -sf * ta + ct * cf * pa - cf * fd * td + (-st * td * cf - ct * sf * fd) * pd)
+        g = self.spec.gravity
+        gt = [-g * r[2][0], -g * r[2][1], -g * r[2][2]]
+        p = self.pivot
+        a = [r[0][i] * acc[0] + r[1][i] * acc[1] + r[2][i] * acc[2] for i in range(3)]      # R^T T''
+        wp = _cross(w, p)
+        for i, (x, y) in enumerate(zip(_cross(wd, p), _cross(w, wp))):
+            a[i] -= x + y
+        return gt, a, list(wd)
 
-    def _rhs(self, k, x: np.ndarray) -> np.ndarray:
-        f = self._body_force(k, self.h) @ self.e
-        return np.stack([x[1], f - 2.0 * self.zeta * self.w * x[1] - self.w ** 2 * x[0]])
+    def _forcing(self, frame) -> list[float]:
+        """Each mode's body force along e [m/s^2] (at its height)."""
+        gt, a, wd = frame
+        ax = self.spec.axis
+        base = gt[ax] - a[ax]
+        slope = -wd[1] if ax == 0 else wd[0]            # -(omega_dot x (0, 0, z)) . e per metre of z
+        return [base + slope * hn for hn in self._h]
 
-    def _loads(self, pose, vel, acc, x) -> np.ndarray:
+    def _propagator(self, dt: float) -> list[tuple]:
+        """Per mode, the exact step of x'' + 2 zeta w x' + w^2 x = F (F constant) over dt."""
+        key = round(dt, 15)
+        if key not in self._props:
+            props = []
+            for w, z in zip(self._w, self._zeta):
+                a = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+                vals, vecs = np.linalg.eig(a)
+                m = (vecs @ np.diag(np.exp(vals * dt)) @ np.linalg.inv(vecs)).real
+                props.append((m[0, 0], m[0, 1], m[1, 0], m[1, 1]))
+            self._props[key] = props
+        return self._props[key]
+
+    def loads(self, frame, x: list[float], v: list[float]) -> list[float]:
+        """fx, fy, fz [N], mx, my, mz [N m] about the reference point (tank axes), cog_x..z [m] for
+        the frame (:meth:`frame`) and the modal displacements ``x`` [m] and velocities ``v`` [m/s]."""
         s = self.spec
-        k = frame_kinematics(pose, vel, acc, self.pivot)
-        f_all = self._body_force(k, np.concatenate([[s.rigid_height], self.h]))
-        xdd = self._rhs(k, x)[1]
-        forces = np.vstack([s.rigid_mass * f_all[0], self.m[:, None] * (f_all[1:] - xdd[:, None] * self.e)])
-        pos = np.zeros((len(self.m) + 1, 3))
-        pos[:, 2] = np.concatenate([[s.rigid_height], self.h])
-        pos[1:] += x[0][:, None] * self.e
-        moment = np.cross(pos - self.ref, forces).sum(axis=0)
-        masses = np.concatenate([[s.rigid_mass], self.m])
-        cog = (masses[:, None] * pos).sum(axis=0) / s.liquid_mass
-        return np.concatenate([forces.sum(axis=0), moment, cog])
+        gt, a, wd = frame
+        ax = s.axis
+        forcing = self._forcing(frame)
+
+        def body(z):
+            return [gt[0] - a[0] - wd[1] * z, gt[1] - a[1] + wd[0] * z, gt[2] - a[2]]
+
+        ref = self.ref
+        f0 = [s.rigid_mass * c for c in body(s.rigid_height)]
+        force = list(f0)
+        moment = _cross([-ref[0], -ref[1], s.rigid_height - ref[2]], f0)
+        cog = [0.0, 0.0, s.rigid_mass * s.rigid_height]
+        for mn, hn, wn, zn, fn, xn, vn in zip(self._m, self._h, self._w, self._zeta, forcing, x, v):
+            xdd = fn - 2.0 * zn * wn * vn - wn * wn * xn
+            f = [mn * c for c in body(hn)]
+            f[ax] -= mn * xdd
+            pos = [-ref[0], -ref[1], hn - ref[2]]
+            pos[ax] += xn
+            mo = _cross(pos, f)
+            for i in range(3):
+                force[i] += f[i]
+                moment[i] += mo[i]
+            cog[ax] += mn * xn
+            cog[2] += mn * hn
+        return [*force, *moment, *(c / s.liquid_mass for c in cog)]
 
     # -- co-simulation interface ---------------------------------------------------
     def setup(self, start_time: float = 0.0) -> None:
         """Start at ``start_time`` [s] with the liquid at rest."""
         self.time = float(start_time)
-        self.x[:] = 0.0
-        self._outputs = self._pack(self._loads(*self._motion(), self.x))
+        self._x = [0.0] * len(self._m)
+        self._v = [0.0] * len(self._m)
+        self._outputs = self._pack(self.loads(self.frame(*self._motion()), self._x, self._v))
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
         """Inputs by name (:data:`INPUT_NAMES`, in the chosen axes); ValueError for an unknown name or NaN."""
@@ -189,7 +240,7 @@ class TankROM:
         return {n: float(v) for n, v in zip(INPUT_NAMES, self._inputs)}
 
     def do_step(self, current_time: float, step_size: float) -> None:
-        """Advance by ``step_size`` [s] with the inputs held (RK4 sub-steps)."""
+        """Advance by ``step_size`` [s] with the inputs held (each mode integrated exactly)."""
         if self.time is None:
             raise RuntimeError("call setup(start_time) before do_step()")
         h = float(step_size)
@@ -197,20 +248,14 @@ class TankROM:
             raise ValueError(f"step size must be > 0 s (got {step_size!r})")
         if abs(float(current_time) - self.time) > 1e-9 * max(1.0, abs(self.time)):
             raise ValueError(f"do_step at t = {current_time!r} s, but the tank is at t = {self.time!r} s")
-        pose, vel, acc = self._motion()
-        k = frame_kinematics(pose, vel, acc, self.pivot)
-        n = max(1, math.ceil(h / self.dt_max - 1e-9))
-        dt = h / n
-        x = self.x
-        for _ in range(n):
-            k1 = self._rhs(k, x)
-            k2 = self._rhs(k, x + 0.5 * dt * k1)
-            k3 = self._rhs(k, x + 0.5 * dt * k2)
-            k4 = self._rhs(k, x + dt * k3)
-            x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        self.x = x
+        frame = self.frame(*self._motion())
+        x, v = self._x, self._v
+        for n, (fn, wn, (a11, a12, a21, a22)) in enumerate(zip(self._forcing(frame), self._w, self._propagator(h))):
+            xp = fn / (wn * wn)                     # the particular (static) solution
+            dx, dv = x[n] - xp, v[n]
+            x[n], v[n] = xp + a11 * dx + a12 * dv, a21 * dx + a22 * dv
         self.time = float(current_time) + h
-        self._outputs = self._pack(self._loads(pose, vel, acc, x))
+        self._outputs = self._pack(self.loads(frame, x, v))
 
     def get_outputs(self) -> dict[str, float]:
         """Outputs by name (:data:`OUTPUT_NAMES`)."""
@@ -220,14 +265,16 @@ class TankROM:
 
     def get_state(self) -> dict:
         """Everything the next steps depend on (a dict of copies)."""
-        return {"time": self.time, "x": self.x.copy(), "inputs": self._inputs.copy(), "outputs": dict(self._outputs)}
+        return {"time": self.time, "x": np.array([self._x, self._v]), "inputs": self._inputs.copy(),
+                "outputs": dict(self._outputs)}
 
     def set_state(self, state: Mapping) -> None:
         """Go back to a :meth:`get_state`; ValueError for a state of another ROM."""
         x = np.asarray(state["x"], dtype=np.float64)
-        if x.shape != self.x.shape:
-            raise ValueError(f"a state of {x.shape[1]} modes does not fit this ROM ({self.x.shape[1]} modes)")
-        self.time, self.x = state["time"], x.copy()
+        if x.shape != (2, len(self._m)):
+            raise ValueError(f"a state of shape {x.shape} does not fit this ROM ({len(self._m)} modes)")
+        self.time = state["time"]
+        self._x, self._v = [float(c) for c in x[0]], [float(c) for c in x[1]]
         self._inputs = np.asarray(state["inputs"], dtype=np.float64).copy()
         self._outputs = dict(state["outputs"])
 
@@ -252,15 +299,25 @@ class TankROM:
         self.set_state({"time": header["time"], "x": x, "inputs": inputs, "outputs": header["outputs"]})
 
     # -- helpers ----------------------------------------------------------------------
-    def _motion(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        u = self._inputs.reshape(3, 6).copy()
+    def _motion(self) -> tuple[list, list, list]:
+        u = [float(c) for c in self._inputs]
+        pose, vel, acc = u[0:6], u[6:12], u[12:18]
         if self.axes == "sname":
-            u = np.stack([pose_to_sname(row) for row in u])
-        return u[0], u[1], u[2]
+            pose, vel, acc = ([r[k] * _SNAME_POSE[k] for k in range(6)] for r in (pose, vel, acc))
+        return pose, vel, acc
 
-    def _pack(self, values: np.ndarray) -> dict[str, float]:
-        v = values.copy()
+    def _pack(self, values: list[float]) -> dict[str, float]:
+        v = list(values)
         if not self.include_static:
-            v[:6] -= self._static[:6]
-        out = np.concatenate([to_sname(v[0:3]), to_sname(v[3:6]), to_sname(v[6:9])]) if self.axes == "sname" else v
-        return {n: float(x) for n, x in zip(OUTPUT_NAMES, out)}
+            for i in range(6):
+                v[i] -= self._static[i]
+        if self.axes == "sname":
+            v = [c * (1.0, -1.0, -1.0)[i % 3] for i, c in enumerate(v)]
+        return dict(zip(OUTPUT_NAMES, v))
+
+
+_SNAME_POSE = (1.0, -1.0, -1.0, 1.0, -1.0, -1.0)
+
+
+def _cross(a, b) -> list[float]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]

@@ -112,17 +112,22 @@ def identify(case: str, out_dir: Path, *, modes: int = 3, dof: str | None = None
                            "surface_amplitude": round(DECAY_AMPLITUDE * geo["depth"], 6)},
                  "numerics": {**data["numerics"], "end_time": round(DECAY_PERIODS * t1, 4)}}
         decay_case = write_case(decay, out_dir / "decay.toml")
-        run_sweep(str(decay_case), [("fluid.surface_mode", [1])], out_dir / "decay", client=client, device=device,
-                  progress=progress)
         forced = {**data, "fluid": {**data["fluid"], "surface": "flat", "surface_amplitude": 0.0},
                   "motion": {"kind": "sine", "dof": geo["dof"], "amplitude": round(FORCED_AMPLITUDE * geo["depth"], 6),
                              "period": t1, "phase": 0.0, "ramp_periods": RAMP_PERIODS,
                              "pivot": list(geo["reference_point"])}}
         forced_case = write_case(forced, out_dir / "forced.toml")
         periods = [round(t1 / r, 7) for r in FORCED_RATIOS]
-        run_sweep(str(forced_case), [("motion.period", periods),
-                                     ("numerics.end_time", [round(RUN_PERIODS * p, 4) for p in periods])],
-                  out_dir / "forced", zipped=True, client=client, device=device, progress=progress)
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(2) as pool:        # both sweeps at once on the one cluster
+            jobs = [pool.submit(run_sweep, str(decay_case), [("fluid.surface_mode", [1])], out_dir / "decay",
+                                client=client, device=device, progress=progress),
+                    pool.submit(run_sweep, str(forced_case), [("motion.period", periods), (
+                        "numerics.end_time", [round(RUN_PERIODS * p, 4) for p in periods])], out_dir / "forced",
+                        zipped=True, client=client, device=device, progress=progress)]
+            for job in jobs:
+                job.result()
     finally:
         if own:
             client.close()

@@ -1,0 +1,87 @@
+"""Reduced-order tank cost per step: the Python object and its FMU under fmpy.
+
+The ROM of linear theory for the seed tank rolled in its y-z plane (3 modes) stepped
+``--steps`` times at ``--step`` seconds: :class:`warp_isph.rom.TankROM` (``set_inputs`` of 3
+inputs, ``do_step``, ``get_outputs``) and the FMU of :func:`warp_isph.adapters.rom_fmu.build_rom_fmu`
+under fmpy's ``FMU2Slave`` (``setReal`` of 3 inputs, ``doStep``, ``getReal`` of all 9 outputs).
+
+Usage: ``python benchmarks/rom_bench.py [--steps 5000] [--step 0.01]``; writes ``benchmarks/results/rom.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=5000)
+    p.add_argument("--step", type=float, default=0.01)
+    p.add_argument("--json", type=Path, default=HERE / "results" / "rom.json")
+    args = p.parse_args(argv)
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from warp_isph.adapters.rom_fmu import build_rom_fmu
+    from warp_isph.rom import ROM_FORMAT, RomSpec, TankROM, linear_modes, rigid_part
+
+    L, h, m_l = 0.1, 0.05, 5.0
+    modes = linear_modes(L, h, m_l, 9.81, 3)
+    m0, h0 = rigid_part(m_l, h, modes)
+    spec = RomSpec("sway", 1, m_l, h, (0.0, 0.0, 0.0), 9.81, m0, h0, modes, 2, "yz")
+    n, dt = args.steps, args.step
+    w = 2.0 * math.pi / 0.4
+    rom = TankROM(spec)
+    rom.setup(0.0)
+    t0 = time.perf_counter()
+    for k in range(n):
+        t = k * dt
+        rom.set_inputs({"roll": 0.02 * math.sin(w * t), "roll_vel": 0.02 * w * math.cos(w * t),
+                        "roll_acc": -0.02 * w * w * math.sin(w * t)})
+        rom.do_step(t, dt)
+        rom.get_outputs()
+    python_us = 1e6 * (time.perf_counter() - t0) / n
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rom.json"
+        path.write_text(json.dumps({"format": ROM_FORMAT, "case": "seed tank, linear theory", **spec.__dict__}))
+        fmu = build_rom_fmu(path, Path(tmp) / "tank_rom.fmu")
+        md = read_model_description(str(fmu))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        unzip = extract(str(fmu))
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                          instanceName="rom")
+        slave.instantiate()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        ins = [vr["roll"], vr["roll_vel"], vr["roll_acc"]]
+        outs = [vr[n_] for n_ in ("fx", "fy", "fz", "mx", "my", "mz", "cog_x", "cog_y", "cog_z")]
+        t0 = time.perf_counter()
+        for k in range(n):
+            t = k * dt
+            slave.setReal(ins, [0.02 * math.sin(w * t), 0.02 * w * math.cos(w * t), -0.02 * w * w * math.sin(w * t)])
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+            slave.getReal(outs)
+        fmu_us = 1e6 * (time.perf_counter() - t0) / n
+        slave.terminate()
+        slave.freeInstance()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=HERE).stdout.strip()
+    result = {"commit": commit, "steps": n, "step_s": dt, "modes": 3,
+              "us_per_step": {"python_TankROM": python_us, "fmu_under_fmpy": fmu_us}}
+    print(f"TankROM {python_us:.1f} us per step, FMU under fmpy {fmu_us:.1f} us per step")
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
