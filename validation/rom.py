@@ -1,0 +1,192 @@
+"""The reduced-order tank of ``sway-sloshing`` (5 mm) against linear theory and against SPH.
+
+1. ``warp-isph rom sway-sloshing``: mode 1's frequency (target: within 1 % of linear theory)
+   and modal mass (5 %), its damping ratio with its uncertainty, its height.
+2. The ROM replayed on SPH runs it was not identified from, sway A = 1.5 % of the depth at
+   sigma/omega_1 = 0.5, 0.9, 1.5 (ramped over 2 periods, 6 periods): the RMS of (ROM - SPH) fy
+   after the first two periods over the SPH's RMS there (target 5 %), raw and against the SPH
+   force smoothed over 5 % of a period (the step-to-step pressure noise of the SPH loads);
+   and a slow sway (period 10 T1): the fy amplitude at the forcing frequency against -m_l a
+   (target 2 %) for SPH and ROM.
+3. The tank on a spring: a mass M = m_l on a sway spring tuned to omega_1 with the liquid frozen,
+   an initial displacement of 1.5 mm, 15 s, the tank's sloshing load (its load less the rigid
+   liquid's -m_l a, which the ship's equation carries) fed back every 10 ms: the two coupled
+   frequencies with the SPH tank (:class:`warp_isph.adapters.fmi.TankCoSimulation`, the FMU's
+   Python layer) and with the ROM (:class:`warp_isph.rom.TankROM`), target within 1 %.
+
+    python validation/rom.py [--workers 2]
+
+Writes validation/results/rom.json and rom.png (the identification figure) and rom_spring.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+
+log = logging.getLogger("validation.rom")
+
+CHECK_RATIOS = (0.5, 0.9, 1.5)
+SLOW_PERIODS = 10.0
+SPRING_T_END, SPRING_STEP, SPRING_X0 = 15.0, 0.01, 0.0015
+
+
+def identification(workers: int) -> tuple[dict, Path]:
+    from warp_isph.rom_identify import identify
+
+    out = common.RUNS / "rom_sway"
+    data = identify("sway-sloshing", out, workers=workers, progress=False)
+    shutil.copyfile(out / "rom.png", common.result_path("rom", ".png"))
+    return data, out
+
+
+def checks(data: dict, out: Path, workers: int) -> dict:
+    from warp_isph.rom import RomSpec
+    from warp_isph.rom_identify import check_runs
+    from warp_isph.sweep import run_sweep
+    from warp_isph.sweep_results import read_table
+
+    spec = RomSpec.read(out / "rom.json")
+    t1 = 2.0 * math.pi / data["theory"]["modes"][0]["omega"]
+    periods = [round(t1 / r, 7) for r in CHECK_RATIOS] + [round(SLOW_PERIODS * t1, 7)]
+    ends = [round(6 * p, 4) for p in periods[:-1]] + [round(2.5 * periods[-1], 4)]
+    rows = run_sweep(str(out / "forced.toml"), [("motion.period", periods), ("numerics.end_time", ends)],
+                     out / "check", zipped=True, workers=workers, progress=False)
+    replays = check_runs(spec, out / "check", spec.axis)
+    table = read_table(out / "check" / "sweep.csv")
+    amp = data["identification"]["forced_amplitude_m"]
+    results = []
+    for r, rep, row in zip(periods, replays, table):
+        sigma = 2.0 * math.pi / r
+        res = {"sigma_over_omega1": t1 / r, "rms_difference_over_rms": rep["rms_difference_over_rms"],
+               "rms_difference_over_rms_smoothed": rep["rms_difference_over_rms_smoothed"],
+               "sph_fy_amp": row.get("fy_amp")}
+        if r == periods[-1]:
+            rigid = spec.liquid_mass * sigma ** 2 * amp
+            t = np.array(rep["time"])
+            from warp_isph.analysis import fit_forced_harmonic
+
+            sel = t >= 0.5 * r
+            rom_fit = fit_forced_harmonic(t[sel], np.array(rep["rom"])[sel], sigma, [])
+            res.update({"slow": True, "minus_m_a_amp": rigid, "sph_error_vs_minus_m_a": row["fy_amp"] / rigid - 1.0,
+                        "rom_error_vs_minus_m_a": rom_fit["amplitude"] / rigid - 1.0})
+        results.append(res)
+    del rows
+    return {"runs": results}
+
+
+def spring(spec_path: Path) -> dict:
+    from warp_isph.adapters.fmi import TankCoSimulation
+    from warp_isph.rom import RomSpec, TankROM
+
+    spec = RomSpec.read(spec_path)
+    mass = spec.liquid_mass
+    w1 = spec.modes[0]["omega"]
+    total = 2.0 * mass                           # ship M = m_l: the liquid is half of the mass on the spring
+    k = total * w1 ** 2                          # tuned: the system with the liquid frozen rolls at omega_1
+    out = {}
+    for name, make in (("rom", lambda: TankROM(spec, include_static=False)),
+                       ("sph", lambda: TankCoSimulation("sway-sloshing", include_static=False))):
+        tank = make()
+        tank.setup(0.0)
+        x, v, t, slosh, acc = SPRING_X0, 0.0, 0.0, 0.0, 0.0
+        xs = []
+        for _ in range(int(round(SPRING_T_END / SPRING_STEP))):
+            # the liquid's rigid inertia -m_l a stays on the ship's side (M + m_l): only the
+            # sloshing part of the tank's load, which lags the motion, is fed back explicitly
+            acc = (-k * x + slosh) / total
+            tank.set_inputs({"sway": x, "sway_vel": v, "sway_acc": acc})
+            tank.do_step(t, SPRING_STEP)
+            slosh = tank.get_outputs()["fy"] + mass * acc
+            v += SPRING_STEP * acc                 # semi-implicit Euler for the ship
+            x += SPRING_STEP * v
+            t += SPRING_STEP
+            xs.append(x)
+        out[name] = np.array(xs)
+    t = SPRING_STEP * (np.arange(len(out["rom"])) + 1)
+    freqs = {name: _two_frequencies(t, x, w1) for name, x in out.items()}
+    _spring_figure(t, out, common.result_path("rom_spring", ".png"))
+    return {"ship_mass": mass, "spring": k, "x0_m": SPRING_X0, "t_end_s": SPRING_T_END, "step_s": SPRING_STEP,
+            "frequencies_rad_s": freqs,
+            "difference": [freqs["rom"][i] / freqs["sph"][i] - 1.0 for i in range(2)]}
+
+
+def _two_frequencies(t: np.ndarray, x: np.ndarray, w1: float) -> list[float]:
+    """The two coupled frequencies: the two largest peaks of the zero-padded spectrum (refined
+    by a parabola through the peak bins)."""
+    n = 1 << int(math.ceil(math.log2(len(x) * 16)))
+    spec = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(len(x)), n))
+    w = 2.0 * math.pi * np.fft.rfftfreq(n, t[1] - t[0])
+    band = (w > 0.3 * w1) & (w < 2.0 * w1)
+    idx = np.where(band)[0]
+    peaks = [i for i in idx[1:-1] if spec[i] > spec[i - 1] and spec[i] >= spec[i + 1]]
+    peaks = sorted(sorted(peaks, key=lambda i: -spec[i])[:2])
+    out = []
+    for i in peaks:
+        a, b, c = spec[i - 1], spec[i], spec[i + 1]
+        shift = 0.5 * (a - c) / (a - 2 * b + c)
+        out.append(float(w[i] + shift * (w[1] - w[0])))
+    return out
+
+
+def _spring_figure(t, out, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ax.plot(t, 1e3 * out["sph"], "C1-", lw=1.0, label="SPH tank")
+    ax.plot(t, 1e3 * out["rom"], "C0--", lw=1.0, label="ROM")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("ship sway [mm]")
+    ax.set_title("sway-sloshing tank on a spring (M = m_l, tuned to omega_1)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--workers", type=int, default=2)
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    common.quiet_warp()
+    data, out = identification(args.workers)
+    m1, th = data["modes"][0], data["theory"]["modes"][0]
+    ident = {"omega": m1["omega"], "omega_theory": th["omega"], "omega_error": m1["omega"] / th["omega"] - 1.0,
+             "mass": m1["mass"], "mass_theory": th["mass"], "mass_error": m1["mass"] / th["mass"] - 1.0,
+             "damping_ratio": m1["damping_ratio"],
+             "damping_ratio_uncertainty": data["identification"]["decay"]["damping_ratio_uncertainty"],
+             "height": m1["height"], "height_theory": th["height"]}
+    log.info("mode 1: omega %+.2f %%, mass %+.2f %% vs theory; damping ratio %.4f +- %.4f; height %.4f m (theory "
+             "%.4f)", 100 * ident["omega_error"], 100 * ident["mass_error"], ident["damping_ratio"],
+             ident["damping_ratio_uncertainty"], ident["height"], ident["height_theory"])
+    chk = checks(data, out, args.workers)
+    for r in chk["runs"]:
+        log.info("sigma/omega1 %.2f: ROM vs SPH fy RMS %.1f %% (SPH smoothed: %.1f %%)%s", r["sigma_over_omega1"],
+                 100 * r["rms_difference_over_rms"], 100 * r["rms_difference_over_rms_smoothed"],
+                 f"; vs -m_l a: SPH {100 * r['sph_error_vs_minus_m_a']:+.2f} %, ROM "
+                 f"{100 * r['rom_error_vs_minus_m_a']:+.2f} %" if r.get("slow") else "")
+    spr = spring(out / "rom.json")
+    log.info("tank on a spring: frequencies SPH %s, ROM %s rad/s (differences %s)", spr["frequencies_rad_s"]["sph"],
+             spr["frequencies_rad_s"]["rom"], [f"{100 * d:+.2f} %" for d in spr["difference"]])
+    common.write_result("rom", {"case": "sway-sloshing", "spacing_m": 0.005, "identification": ident,
+                                "checks": chk, "spring": spr,
+                                "targets": {"omega": 0.01, "mass": 0.05, "rms": 0.05, "slow": 0.02, "spring": 0.01}})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
