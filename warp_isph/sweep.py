@@ -8,7 +8,8 @@ in its own folder ``DIR/<key>=<value>__...`` with every output of ``warp-isph ru
 * Cluster: a :class:`distributed.LocalCluster` of single-threaded worker processes
   (``--workers``, default one per core) started and stopped here, or an existing
   scheduler (``--scheduler tcp://HOST:PORT``), or a :class:`distributed.Client` in Python.
-* Restart: ``DIR/sweep.json`` records the case, the overrides and the grid; the same
+* Restart: ``DIR/sweep.json`` records the case (its path and resolved content: a moved case file
+  or folder still matches), the overrides and the grid; the same
   command again skips completed points and resumes interrupted ones from their
   checkpoints (each point checkpoints every tenth of its end time). A point that fails is
   recorded with its reason; the others go on. A worker that dies has its point run again
@@ -128,7 +129,8 @@ def plan(case: str, vary: Sequence[tuple[str, Sequence]], out_dir: Path, overrid
         except CaseError as exc:
             raise CaseError(f"sweep point {point_name(p)}: {exc}") from None
     spec = {"format": SWEEP_FORMAT, "case": case, "overrides": list(overrides), "zip": bool(zipped),
-            "vary": [[k, list(v)] for k, v in vary], "points": [{"name": n, "values": p} for n, p in zip(names, points)]}
+            "vary": [[k, list(v)] for k, v in vary], "points": [{"name": n, "values": p} for n, p in zip(names, points)],
+            "case_data": Case.load(case, list(overrides)).to_dict()}
     out_dir = Path(out_dir)
     path = out_dir / "sweep.json"
     if path.is_file():
@@ -136,7 +138,11 @@ def plan(case: str, vary: Sequence[tuple[str, Sequence]], out_dir: Path, overrid
             old = json.loads(path.read_text())
         except (OSError, ValueError):
             old = None
-        if old != spec:
+        same = old is not None and {k: v for k, v in old.items() if k != "case"} == \
+            {k: v for k, v in spec.items() if k != "case"}
+        if same and old["case"] != case:      # the same case at another path (a moved folder)
+            path.write_text(json.dumps(spec, indent=2))
+        elif not same:
             raise CaseError(f"{out_dir}: holds a different sweep (sweep.json: case {old.get('case') if old else '?'}"
                             "); allowed: the same command as before, or another --out")
     else:
