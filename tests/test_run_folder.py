@@ -140,3 +140,16 @@ def test_a_model_too_big_for_memory_is_refused_before_allocating():
     assert solver_bytes(model.n, solver.max_nbrs) == pytest.approx(held_bytes(solver), rel=0.25)
     with pytest.raises(CaseError, match="particles need about .* GB of memory, more than the .* coarser numerics"):
         check_fits(10 ** 9, solver.max_nbrs, wp.get_device("cpu"), 1e-5)
+
+
+def test_run_into_an_unfinished_run_is_refused_and_stale_outputs_go(tmp_path, capsys):
+    _interrupted(tmp_path, Case.load("cosine-sloshing", SHORT))
+    (tmp_path / "animation.usdc").write_bytes(b"an earlier run's stage")
+    argv = ["run", "cosine-sloshing", *[a for s in SHORT for a in ("--set", s)], "--out", str(tmp_path),
+            "--no-progress"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "holds the checkpoint of a run that did not complete" in err and "warp-isph resume" in err
+    assert (tmp_path / "checkpoint.npz").is_file()                      # nothing lost
+    assert cli.main([*argv, "--overwrite"]) == 0
+    assert not (tmp_path / "animation.usdc").exists() and not (tmp_path / "checkpoint.npz").exists()

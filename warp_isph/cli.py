@@ -37,6 +37,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
                    help="write DIR/checkpoint.npz every SECONDS of simulated time (Ctrl-C and SIGTERM "
                         "always write one); continue with warp-isph resume DIR")
+    r.add_argument("--overwrite", action="store_true",
+                   help="start again in a folder that holds an unfinished run's checkpoint (it is deleted)")
     r.add_argument("--no-progress", action="store_true")
     s = sub.add_parser("resume", help="continue an interrupted or failed run from DIR/checkpoint.npz",
                        parents=[common])
@@ -164,12 +166,30 @@ def _cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / case.name
     device = _device(args.device)
     _out_dir(out)
+    _refuse_unfinished(out, args.overwrite)
     writers = []
     if args.usd is not None:
         writers.append(_usd_writer(Path(args.usd) if args.usd else out / "animation.usdc"))
     summary = run_case(case, out, device=device, writers=writers,
                        progress=None if not args.no_progress else False, checkpoint_every=every)
     return _report(summary, case.name, out)
+
+
+def _refuse_unfinished(out: Path, overwrite: bool) -> None:
+    """CaseError when ``out`` holds the checkpoint of a run that did not complete (unless ``overwrite``)."""
+    import json
+
+    if overwrite or not (out / "checkpoint.npz").is_file():
+        return
+    try:
+        prev = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        prev = {}
+    if prev.get("status") == "completed":
+        return
+    raise CaseError(f"{out}: holds the checkpoint of a run that did not complete ({prev.get('status', 'no summary')}"
+                    f", t = {prev.get('simulated_time_s', '?')} s); allowed: warp-isph resume {out} to continue it, "
+                    "--overwrite to start again there, or another --out")
 
 
 def _cmd_resume(args) -> int:

@@ -47,6 +47,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 _CSV_NAMES = ("loads.csv", "probes.csv")
+STALE_OUTPUTS = ("report.png", "animation.usdc", "animation.usda", "animation.usd")
 LONG_RUN_STEPS = 1.0e6           # a run estimated to need more steps than this is warned about up front
 
 
@@ -364,9 +365,10 @@ def run_case(case: Case, out_dir: Path, device: wp.DeviceLike = None, writers: S
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with RunLock(out_dir):
-        for stale in (out_dir / CHECKPOINT_NAME, out_dir / "checkpoint.json"):
+        for stale in (out_dir / CHECKPOINT_NAME, out_dir / "checkpoint.json", *[out_dir / n for n in STALE_OUTPUTS]):
             if stale.exists():
-                stale.unlink()              # a fresh run: an old checkpoint would not match its outputs
+                stale.unlink()              # a fresh run: an earlier run's checkpoint, report or animation would
+                #                             sit beside outputs they do not belong to (a new one is written anew)
         sim = Simulation(case, device)
         return _Run(sim, out_dir, writers, progress, every).run()
 
