@@ -486,14 +486,10 @@ class TankCoSimulation:
         return out
 
     def _initial_outputs(self) -> dict[str, float]:
-        if self.include_static:
-            force, moment = self.static_force, self.static_moment
-        else:
-            force, moment = np.zeros(3), np.zeros(3)
-        return self._pack_outputs(force, moment, self.cog0, self.sim.probes.evaluate(self.sim.state))
+        return self._read_outputs()       # before the first step: a pressure solve of the initial state
 
     def _read_outputs(self) -> dict[str, float]:
-        loads = self.sim.solver.loads()
+        loads = self.sim.loads()
         force, moment = loads.force, loads.moment
         if not self.include_static:
             force, moment = force - self.static_force, moment - self.static_moment

@@ -193,9 +193,10 @@ def test_a_failed_step_is_refused_until_restore(model, monkeypatch):
 
 def test_loads_before_the_first_step_are_the_liquid_at_rest(model):
     tank = CoupledTank(model, pivot=(0.0, 0.0, 0.0))
-    rest = tank.loads()
+    rest = tank.loads()                     # a pressure solve of the initial state, undone
     weight = model.liquid_mass * model.gravity
-    np.testing.assert_allclose(rest.force_earth, [0.0, 0.0, -weight], atol=1e-12)
+    np.testing.assert_allclose(rest.force_earth[2], -weight, rtol=0.01)
+    assert abs(rest.force_earth[0]) < 0.01 * weight and tank.time == 0.0 and tank.sim.steps == 0
     out = tank.advance(0.02)
     np.testing.assert_allclose(out.end.force_earth[2], -weight, rtol=0.02)
     assert abs(out.end.moment_earth[0]) < 0.02 * weight * L

@@ -196,7 +196,7 @@ def test_fmpy_matches_python_interface(tank_fmu, case_file):
     for name in OUTPUTS:
         py = np.array([r[name] for r in rows])
         np.testing.assert_array_equal(res[name], py, err_msg=name)   # the same on the CPU, bit for bit
-    assert abs(rows[0]["fz"] + MASS * G) < 1e-9            # before any step: the liquid at rest
+    assert abs(rows[0]["fz"] + MASS * G) < 0.01 * MASS * G   # before any step: a pressure solve at rest
     assert np.all(np.isfinite(res["fy"])) and np.ptp(res["fy"]) > 0.1
 
 
@@ -250,7 +250,7 @@ def test_python_state_roundtrip(case_file):
     cs = TankCoSimulation(case_file, axes="sname", include_static=False)
     cs.setup(1.0)
     at_rest = cs.get_outputs()
-    assert at_rest["fz"] == 0.0 and at_rest["cog_z"] < 0.0           # SNAME: z down
+    assert abs(at_rest["fz"]) < 0.01 * MASS * G and at_rest["cog_z"] < 0.0   # minus the static load; SNAME z down
     cs.set_inputs({"sway_acc": -0.5, "roll": 0.01})
     for k in range(3):
         cs.do_step(1.0 + k * H, H)

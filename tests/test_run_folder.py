@@ -153,3 +153,29 @@ def test_run_into_an_unfinished_run_is_refused_and_stale_outputs_go(tmp_path, ca
     assert (tmp_path / "checkpoint.npz").is_file()                      # nothing lost
     assert cli.main([*argv, "--overwrite"]) == 0
     assert not (tmp_path / "animation.usdc").exists() and not (tmp_path / "checkpoint.npz").exists()
+
+
+def test_the_first_row_holds_the_loads_of_the_liquid_at_rest(tmp_path):
+    """t = 0, before any step: a pressure solve of the initial state gives fz = -weight (within the
+    still-water force error, 1 %) and the liquid's real centre of gravity; the run after it is the
+    run without it, bit for bit (the solve is undone)."""
+    import csv as _csv
+
+    from warp_isph.simulation import Simulation
+
+    case = Case.load("hydrostatic", ["numerics.spacing=0.005", "numerics.end_time=0.02", "output.interval=0.01",
+                                     "output.report=false"])
+    run_case(case, tmp_path, progress=False)
+    with open(tmp_path / "loads.csv") as fh:
+        rows = list(_csv.DictReader(line for line in fh if not line.startswith("#")))
+    sim = Simulation(case, "cpu")
+    weight = sim.model.liquid_mass * sim.model.gravity
+    first = rows[0]
+    assert float(first["time"]) == 0.0 and float(first["fz"]) == pytest.approx(-weight, rel=0.01)
+    cog = sim.model.initial_x[: sim.model.n_fluid].mean(axis=0)
+    assert float(first["cog_z"]) == pytest.approx(cog[2], abs=1e-3 * sim.model.spacing + 1e-9)
+    sim.loads()
+    sim.advance(0.01)
+    other = Simulation(case, "cpu")
+    other.advance(0.01)
+    assert (sim.state.particle_x.numpy() == other.state.particle_x.numpy()).all()

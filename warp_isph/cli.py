@@ -249,8 +249,8 @@ def _cmd_rom(args) -> int:
                     progress=False if args.no_progress else None)
     m1, t1 = data["modes"][0], data["theory"]["modes"][0]
     print(f"rom: {data['dof']}, mode 1 omega {m1['omega']:.4f} rad/s (theory {t1['omega']:.4f}), mass "
-          f"{m1['mass']:.4g} (theory {t1['mass']:.4g}), damping ratio {m1['damping_ratio']:.4f} +- "
-          f"{data['identification']['decay']['damping_ratio_uncertainty']:.4f}, height {m1['height']:.4f} m "
+          f"{m1['mass']:.4g} (theory {t1['mass']:.4g}), damping ratio {m1['damping_ratio']:.3g} +- "
+          f"{data['identification']['decay']['damping_ratio_uncertainty']:.2g}, height {m1['height']:.4f} m "
           f"(theory {t1['height']:.4f}); {Path(args.out) / 'rom.json'}")
     return EXIT_OK
 

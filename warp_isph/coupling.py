@@ -236,16 +236,9 @@ class CoupledTank:
 
     def loads(self, about: Sequence[float] | None = None) -> TankLoads:
         """The loads now [N, N m] about ``about`` (tank frame [m]; None = the default point); before
-        the first step those of the liquid at rest (its weight at its centre of gravity).
+        the first step those of a pressure solve of the initial state (:meth:`Simulation.loads`).
         CaseError unless ``about`` is 3 finite numbers."""
         point = self.about if about is None else _point(about, "about")
-        if self.sim.steps == 0:
-            m = self.model
-            c = self.sim.control
-            force = c.rotation.T @ np.array([0.0, 0.0, -m.liquid_mass * m.gravity])
-            cog = m.initial_x[: m.n_fluid].mean(axis=0)
-            moment = np.cross(cog - point, force)
-            return TankLoads(force, moment, c.rotation @ force, c.rotation @ moment, point)
         return _tank_loads(self.sim, point)
 
     def probes(self) -> dict[str, float]:
@@ -272,7 +265,7 @@ class CoupledTank:
 
 
 def _tank_loads(sim: Simulation, point: np.ndarray) -> TankLoads:
-    loads = sim.solver.loads()
+    loads = sim.loads()
     force = loads.force
     moment = moment_about(loads.moment, force, sim.model.tank.reference_point, point)
     rot = sim.control.rotation

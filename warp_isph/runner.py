@@ -212,7 +212,7 @@ class _Run:
         sim = self.sim
         sim.check()
         sim.sample_diagnostics()
-        loads = sim.solver.loads()
+        loads = sim.loads()
         values = sim.probes.evaluate(sim.state)
         self.csv.write_loads(sim.time, loads, sim.control.rotation)
         self.csv.write_probes(sim.time, values)

@@ -22,6 +22,7 @@ from .errors import CaseError, SimulationError
 from .frames import Frame, RunInfo
 from .kernels import health as _hk
 from .kernels.cg import FAILURES as _CG_FAILURES
+from .loads import Loads
 from .model import ARRAY_FIELDS, Model, State
 from .probes import PressureProbe, ProbeSet, WaveProbe
 from .solver_isph import SolverISPH
@@ -33,6 +34,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 DT_FLOOR_FACTOR = 1.0e-3
+INITIAL_SOLVE_FRACTION = 1.0     # of the first stable step: the step whose pressure gives the loads at t = 0
 START_AT_REST_SPEED = 1.0e-6     # [m/s] wall speed at t = 0 below which the tank counts as starting at rest
 _BIG = 1.0e30
 _HEALTH_FIELDS = ("particle_x", "particle_v", "particle_rho", "particle_p")
@@ -100,6 +102,7 @@ class Simulation:
         self.steps = 0
         self.max_density_error = 0.0
         self._volume_probes = self._make_volume_probes()
+        self._initial_loads = None
         self.volume0 = None
         self.max_volume_change = 0.0
         self.control_time = 0.0
@@ -189,6 +192,20 @@ class Simulation:
         self.state, self._scratch = self._scratch, self.state
         self.time += dt
         self.steps += 1
+
+    def loads(self) -> Loads:
+        """The loads now (:class:`~warp_isph.loads.Loads`); before the first step those of a pressure
+        solve of the initial state (the first stable step, taken and undone bit for bit: its PPE
+        with the step's own time scale; a much shorter step weights the density term differently
+        and reads 3 % under the weight in still water)."""
+        if self.steps:
+            return self.solver.loads()
+        if self._initial_loads is None:
+            snap = self.snapshot()
+            self.step(INITIAL_SOLVE_FRACTION * self.first_dt)
+            self._initial_loads = self.solver.loads()
+            self.restore_snapshot(snap)
+        return self._initial_loads
 
     def _check_control(self) -> None:
         c = self.control
@@ -280,7 +297,7 @@ class Simulation:
         """The current fluid particles, loads and frame pose as output frame number ``index``."""
         nf = self.model.n_fluid
         s = self.state
-        loads = self.solver.loads()
+        loads = self.loads()
         return Frame(index=index, time=self.time, positions=s.particle_x.numpy()[:nf].copy(),
                      velocities=s.particle_v.numpy()[:nf].copy(), pressure=s.particle_p.numpy()[:nf].copy(),
                      density=s.particle_rho.numpy()[:nf].copy(),
