@@ -67,3 +67,34 @@ def test_bad_ship_files_name_the_key(tmp_path):
                         {"name": "a", "case": "hydrostatic", "set": SETS}]})
     with pytest.raises(CaseError, match="tank a: .*numerics.spacng"):
         Ship({"tanks": [{"name": "a", "case": "hydrostatic", "set": {"numerics.spacng": 0.01}}]})
+
+
+def test_a_ship_fmu_with_one_tank_at_the_reference_point_is_the_tank_fmu(tmp_path):
+    pytest.importorskip("pythonfmu")
+    fmpy = pytest.importorskip("fmpy")
+    from fmpy.validation import validate_fmu
+
+    from warp_isph import cli
+
+    case = tmp_path / "section.toml"
+    from warp_isph.case import Case
+    from warp_isph.case_toml import write_case
+
+    write_case(Case.load("hydrostatic", OVER + ["numerics.end_time=0.2", "output.interval=0.02"]).to_dict(), case)
+    ship = tmp_path / "ship.toml"
+    ship.write_text('[ship]\nname = "one"\nreference_point = [0.0, 0.0, 0.0]\n\n'
+                    '[[tanks]]\nname = "t"\ncase = "section.toml"\nposition = [0.0, 0.0, 0.0]\n')
+    assert cli.main(["fmu", str(ship), "-o", str(tmp_path / "ship.fmu")]) == 0
+    assert cli.main(["fmu", str(case), "-o", str(tmp_path / "tank.fmu")]) == 0
+    assert validate_fmu(str(tmp_path / "ship.fmu")) == []
+    t = np.arange(0.0, 0.1001, 0.02)
+    sig = np.zeros(len(t), dtype=[("time", float), ("sway", float), ("sway_vel", float), ("sway_acc", float)])
+    sig["time"], sig["sway_acc"] = t, 0.5 * np.sin(10.0 * t)
+    kw = dict(stop_time=0.1, step_size=0.02, output_interval=0.02, input=sig)
+    a = fmpy.simulate_fmu(str(tmp_path / "ship.fmu"), output=["fy", "mx", "t_fy", "t_cog_y"], **kw)
+    b = fmpy.simulate_fmu(str(tmp_path / "tank.fmu"), output=["fy", "mx", "cog_y"], **kw)
+    np.testing.assert_array_equal(a["fy"], b["fy"])
+    np.testing.assert_array_equal(a["mx"], b["mx"])
+    np.testing.assert_array_equal(a["t_fy"], b["fy"])
+    np.testing.assert_array_equal(a["t_cog_y"], b["cog_y"])
+    assert np.ptp(a["fy"]) > 0.0

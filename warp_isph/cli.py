@@ -236,6 +236,14 @@ def _cmd_fmu(args) -> int:
         path = build_rom_fmu(args.rom, args.output)
         print(f"wrote {path}")
         return EXIT_OK
+    from warp_isph.adapters.ship_fmu import build_ship_fmu, is_ship_file
+
+    if is_ship_file(args.case):
+        if args.overrides:
+            raise CaseError("fmu SHIP.toml: --set applies to a case; a ship file's tanks carry their own set = {...}")
+        path = build_ship_fmu(args.case, args.output)
+        print(f"wrote {path}")
+        return EXIT_OK
     path = build_fmu(args.case, args.output, args.overrides)
     print(f"wrote {path}")
     return EXIT_OK

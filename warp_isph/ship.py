@@ -65,11 +65,12 @@ class ShipLoads:
 class Ship:
     """The tanks of a ship file (path or parsed dict), stepped together by ship steps.
 
-    device: Warp device for every tank (None = the default). CaseError for a bad ship file,
+    device: Warp device for every tank (None = the default); base_dir: where a dict's relative
+    case paths start (a file's: its folder). CaseError for a bad ship file,
     naming the key; a tank's case errors name the tank.
     """
 
-    def __init__(self, source, device=None):
+    def __init__(self, source, device=None, base_dir: str | Path | None = None):
         if isinstance(source, (str, Path)):
             path = Path(source)
             try:
@@ -79,7 +80,7 @@ class Ship:
             base = path.parent
             where = str(path)
         else:
-            data, base, where = dict(source), Path("."), "ship"
+            data, base, where = dict(source), Path(base_dir or "."), "ship"
         unknown = sorted(set(data) - {"ship", "tanks"})
         if unknown:
             raise CaseError(f"{where}: unknown table {unknown[0]!r}; allowed: [ship], [[tanks]]")
