@@ -6,8 +6,8 @@
    sigma/omega_1 = 0.5, 0.9, 1.5 (ramped over 2 periods, 6 periods): the RMS of (ROM - SPH) fy
    after the first two periods over the SPH's RMS there (target 5 %), raw and against the SPH
    force smoothed over 5 % of a period (the step-to-step pressure noise of the SPH loads);
-   and a slow sway (period 10 T1): the fy amplitude at the forcing frequency against -m_l a
-   (target 2 %) for SPH and ROM.
+   and a slow sway (period 10 T1, A = 5 cm): the fy amplitude at the forcing frequency against
+   -m_l a (target 2 %) for SPH and ROM.
 3. The tank on a spring: a mass M = m_l on a sway spring tuned to omega_1 with the liquid frozen,
    an initial displacement of 1.5 mm, 15 s, the tank's sloshing load (its load less the rigid
    liquid's -m_l a, which the ship's equation carries) fed back every 10 ms: the two coupled
@@ -36,7 +36,7 @@ import common  # noqa: E402
 log = logging.getLogger("validation.rom")
 
 CHECK_RATIOS = (0.5, 0.9, 1.5)
-SLOW_PERIODS = 10.0
+SLOW_PERIODS, SLOW_AMPLITUDE = 10.0, 0.05
 SPRING_T_END, SPRING_STEP, SPRING_X0 = 15.0, 0.01, 0.0015
 
 
@@ -50,6 +50,7 @@ def identification(workers: int) -> tuple[dict, Path]:
 
 
 def checks(data: dict, out: Path, workers: int) -> dict:
+    from warp_isph.analysis import fit_forced_harmonic
     from warp_isph.rom import RomSpec
     from warp_isph.rom_identify import check_runs
     from warp_isph.sweep import run_sweep
@@ -57,30 +58,31 @@ def checks(data: dict, out: Path, workers: int) -> dict:
 
     spec = RomSpec.read(out / "rom.json")
     t1 = 2.0 * math.pi / data["theory"]["modes"][0]["omega"]
-    periods = [round(t1 / r, 7) for r in CHECK_RATIOS] + [round(SLOW_PERIODS * t1, 7)]
-    ends = [round(6 * p, 4) for p in periods[:-1]] + [round(2.5 * periods[-1], 4)]
-    rows = run_sweep(str(out / "forced.toml"), [("motion.period", periods), ("numerics.end_time", ends)],
-                     out / "check", zipped=True, workers=workers, progress=False)
-    replays = check_runs(spec, out / "check", spec.axis)
+    periods = [round(t1 / r, 7) for r in CHECK_RATIOS]
+    run_sweep(str(out / "forced.toml"), [("motion.period", periods), ("numerics.end_time",
+                                                                     [round(6 * p, 4) for p in periods])],
+              out / "check", zipped=True, workers=workers, progress=False)
     table = read_table(out / "check" / "sweep.csv")
-    amp = data["identification"]["forced_amplitude_m"]
-    results = []
-    for r, rep, row in zip(periods, replays, table):
-        sigma = 2.0 * math.pi / r
-        res = {"sigma_over_omega1": t1 / r, "rms_difference_over_rms": rep["rms_difference_over_rms"],
-               "rms_difference_over_rms_smoothed": rep["rms_difference_over_rms_smoothed"],
-               "sph_fy_amp": row.get("fy_amp")}
-        if r == periods[-1]:
-            rigid = spec.liquid_mass * sigma ** 2 * amp
-            t = np.array(rep["time"])
-            from warp_isph.analysis import fit_forced_harmonic
-
-            sel = t >= 0.5 * r
-            rom_fit = fit_forced_harmonic(t[sel], np.array(rep["rom"])[sel], sigma, [])
-            res.update({"slow": True, "minus_m_a_amp": rigid, "sph_error_vs_minus_m_a": row["fy_amp"] / rigid - 1.0,
-                        "rom_error_vs_minus_m_a": rom_fit["amplitude"] / rigid - 1.0})
-        results.append(res)
-    del rows
+    results = [{"sigma_over_omega1": t1 / r, "rms_difference_over_rms": rep["rms_difference_over_rms"],
+                "rms_difference_over_rms_smoothed": rep["rms_difference_over_rms_smoothed"],
+                "sph_fy_amp": row.get("fy_amp")}
+               for r, rep, row in zip(periods, check_runs(spec, out / "check", spec.axis), table)]
+    # slow sway: 10 T1, A = 5 cm (the surface tilts by A sigma^2 / g = 0.2 %), a quarter-period ramp,
+    # 1.5 periods, fitted after half a period: the rigid liquid's -m_l a (x 1.007 from the modes)
+    slow = round(SLOW_PERIODS * t1, 7)
+    run_sweep(str(out / "forced.toml"), [("motion.amplitude", [SLOW_AMPLITUDE])], out / "slow",
+              overrides=[f"motion.period={slow}", f"numerics.end_time={round(1.5 * slow, 4)}",
+                         "motion.ramp_periods=0.25"], workers=workers, progress=False)
+    rep = check_runs(spec, out / "slow", spec.axis)[0]
+    t, sigma = np.array(rep["time"]), 2.0 * math.pi / slow
+    sel = t >= 0.5 * slow
+    rigid = spec.liquid_mass * sigma ** 2 * SLOW_AMPLITUDE
+    fit = {k: fit_forced_harmonic(t[sel], np.array(rep[k])[sel], sigma, [])["amplitude"] for k in ("sph", "rom")}
+    results.append({"sigma_over_omega1": t1 / slow, "slow": True, "amplitude_m": SLOW_AMPLITUDE,
+                    "minus_m_a_amp": rigid, "sph_error_vs_minus_m_a": fit["sph"] / rigid - 1.0,
+                    "rom_error_vs_minus_m_a": fit["rom"] / rigid - 1.0,
+                    "rms_difference_over_rms": rep["rms_difference_over_rms"],
+                    "rms_difference_over_rms_smoothed": rep["rms_difference_over_rms_smoothed"]})
     return {"runs": results}
 
 
