@@ -1,0 +1,355 @@
+/* FMI 2.0 co-simulation binary of a warp_isph FMU that runs the model in a separate Python process.
+ *
+ * fmi2Instantiate starts `<python> -m warp_isph.adapters.fmu_worker <resources>` (python from the
+ * environment variable WARP_ISPH_FMU_PYTHON, else resources/python.txt, the interpreter that built
+ * the FMU) and every FMI call becomes one line on its stdin; the worker answers with zero or more
+ * log lines "L <status> <category> <message>" and one result line "R <status> <values...>".
+ * Strings travel percent-encoded, numbers as %.17g. The host never loads libpython: no Python
+ * finalisation runs in it, a solver crash stays in the worker (the call then returns fmi2Fatal),
+ * and every status is the worker's (fmi2Error for bad parameters at initialisation, for an
+ * unknown value reference or a write to an output; fmi2Discard for a step the solver refuses).
+ */
+#include <errno.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "fmi2_shim.h"
+
+typedef struct {
+    pid_t pid;
+    FILE *to, *from;
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment env;
+    char name[256];
+    int dead;
+    char *line;        /* the last result line's payload */
+    size_t cap;
+    char **strings;    /* fmi2GetString results, valid until the next call */
+    size_t nstrings;
+    unsigned char *blob; /* serialized state of the last fmi2SerializedFMUstateSize */
+    size_t nblob;
+} Inst;
+
+static void encode(FILE *f, const char *s) {
+    for (; s && *s; s++) {
+        unsigned char ch = (unsigned char)*s;
+        if (ch <= ' ' || ch == '%' || ch >= 127) fprintf(f, "%%%02X", ch); else fputc(ch, f);
+    }
+    fputc('.', f);     /* an empty string is "." */
+}
+
+static char *decode(const char *s, size_t n) {
+    char *out = malloc(n + 1);
+    size_t k = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (s[i] == '%' && i + 2 < n + 1) {
+            unsigned v; sscanf(s + i + 1, "%2X", &v); out[k++] = (char)v; i += 2;
+        } else out[k++] = s[i];
+    }
+    if (k && out[k - 1] == '.') k--;
+    out[k] = 0;
+    return out;
+}
+
+static void log_to_host(Inst *c, int status, const char *cat, const char *msg) {
+    if (c->logger) c->logger(c->env, c->name, (fmi2Status)status, cat, "%s", msg);
+}
+
+/* Reads the worker's answer: forwards its log lines, keeps the result line; returns its status. */
+static fmi2Status answer(Inst *c) {
+    for (;;) {
+        ssize_t n = getline(&c->line, &c->cap, c->from);
+        if (n <= 0) {
+            c->dead = 1;
+            log_to_host(c, fmi2Fatal, "logStatusFatal", "the warp_isph worker process ended (see its stderr)");
+            return fmi2Fatal;
+        }
+        if (c->line[n - 1] == '\n') c->line[--n] = 0;
+        if (c->line[0] == 'L') {
+            int st = 0; char cat[128] = {0}; int off = 0;
+            if (sscanf(c->line, "L %d %127s %n", &st, cat, &off) >= 2) {
+                char *m = decode(c->line + off, strlen(c->line + off));
+                char *k = decode(cat, strlen(cat));
+                log_to_host(c, st, k, m);
+                free(m); free(k);
+            }
+        } else if (c->line[0] == 'R') {
+            int st = fmi2Fatal;
+            sscanf(c->line, "R %d", &st);
+            return (fmi2Status)st;
+        }
+    }
+}
+
+static fmi2Status send(Inst *c, const char *fmt, ...) {
+    if (!c || c->dead) return fmi2Fatal;
+    va_list ap; va_start(ap, fmt); vfprintf(c->to, fmt, ap); va_end(ap);
+    fputc('\n', c->to);
+    if (fflush(c->to) != 0) { c->dead = 1; return fmi2Fatal; }
+    return answer(c);
+}
+
+/* the values after "R <status>" */
+static char *payload(Inst *c) {
+    char *p = c->line + 1;
+    while (*p == ' ') p++;
+    while (*p && *p != ' ') p++;
+    return p;
+}
+
+static char *find_python(const char *resources) {
+    const char *env = getenv("WARP_ISPH_FMU_PYTHON");
+    if (env && *env) return strdup(env);
+    char path[4200];
+    snprintf(path, sizeof path, "%s/python.txt", resources);
+    FILE *f = fopen(path, "r");
+    if (!f) return strdup("python3");
+    char buf[4096] = {0};
+    if (!fgets(buf, sizeof buf, f)) buf[0] = 0;
+    fclose(f);
+    buf[strcspn(buf, "\r\n")] = 0;
+    return strdup(buf[0] ? buf : "python3");
+}
+
+static void uri_path(const char *s, char *out, size_t cap) {   /* %XX-decode a file URI's path */
+    size_t k = 0;
+    for (size_t i = 0; s[i] && k + 1 < cap; i++) {
+        unsigned v;
+        if (s[i] == '%' && s[i + 1] && s[i + 2] && sscanf(s + i + 1, "%2X", &v) == 1) { out[k++] = (char)v; i += 2; }
+        else out[k++] = s[i];
+    }
+    out[k] = 0;
+}
+
+static const char *resources_path(const char *uri) {
+    if (strncmp(uri, "file:///", 8) == 0) return uri + 7;
+    if (strncmp(uri, "file:/", 6) == 0) return uri + 5;
+    return uri;
+}
+
+const char *fmi2GetTypesPlatform(void) { return "default"; }
+const char *fmi2GetVersion(void) { return "2.0"; }
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String uri,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean loggingOn) {
+    (void)visible;
+    Inst *c = calloc(1, sizeof(Inst));
+    snprintf(c->name, sizeof c->name, "%s", name ? name : "warp_isph");
+    c->logger = cb ? cb->logger : NULL;
+    c->env = cb ? cb->componentEnvironment : NULL;
+    if (type != fmi2CoSimulation) {
+        log_to_host(c, fmi2Error, "logStatusError", "this FMU supports co-simulation only");
+        free(c); return NULL;
+    }
+    char res[4096];
+    uri_path(resources_path(uri ? uri : "."), res, sizeof res);
+    char *python = find_python(res);
+    int in[2], out[2];
+    if (pipe(in) || pipe(out)) { free(python); free(c); return NULL; }
+    pid_t pid = fork();
+    if (pid == 0) {
+        dup2(in[0], 0); dup2(out[1], 1);
+        close(in[0]); close(in[1]); close(out[0]); close(out[1]);
+        execlp(python, python, "-m", "warp_isph.adapters.fmu_worker", res, (char *)NULL);
+        fprintf(stderr, "warp_isph FMU: cannot start %s: %s\n", python, strerror(errno));
+        _exit(127);
+    }
+    close(in[0]); close(out[1]);
+    free(python);
+    if (pid < 0) { free(c); return NULL; }
+    signal(SIGPIPE, SIG_IGN);
+    c->pid = pid;
+    c->to = fdopen(in[1], "w");
+    c->from = fdopen(out[0], "r");
+    fprintf(c->to, "I "); encode(c->to, c->name); fputc(' ', c->to); encode(c->to, guid ? guid : "");
+    fmi2Status st = send(c, " %d", loggingOn ? 1 : 0);
+    if (st > fmi2Warning) {
+        fmi2FreeInstance(c);
+        return NULL;
+    }
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component comp) {
+    Inst *c = comp;
+    if (!c) return;
+    if (!c->dead) { fputs("Q\n", c->to); fflush(c->to); }
+    fclose(c->to); fclose(c->from);
+    int status; waitpid(c->pid, &status, 0);
+    for (size_t i = 0; i < c->nstrings; i++) free(c->strings[i]);
+    free(c->strings); free(c->line); free(c->blob);
+    free(c);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
+    (void)cats; (void)n; return send(c, "G %d", on ? 1 : 0);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,
+                               fmi2Boolean stopDef, fmi2Real stop) {
+    return send(c, "S %d %.17g %.17g %d %.17g", tolDef ? 1 : 0, tol, start, stopDef ? 1 : 0, stop);
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return send(c, "E"); }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return send(c, "X"); }
+fmi2Status fmi2Terminate(fmi2Component c) { return send(c, "T"); }
+fmi2Status fmi2Reset(fmi2Component c) { return send(c, "Z"); }
+
+static fmi2Status put_vrs(Inst *c, const fmi2ValueReference vr[], size_t n) {
+    for (size_t i = 0; i < n; i++) fprintf(c->to, " %u", (unsigned)vr[i]);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "GR %zu", n); put_vrs(c, vr, n);
+    fmi2Status st = send(c, "");
+    if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = strtod(p, &p); }
+    return st;
+}
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "GI %zu", n); put_vrs(c, vr, n);
+    fmi2Status st = send(c, "");
+    if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = (fmi2Integer)strtol(p, &p, 10); }
+    return st;
+}
+fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "GB %zu", n); put_vrs(c, vr, n);
+    fmi2Status st = send(c, "");
+    if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = (fmi2Boolean)strtol(p, &p, 10); }
+    return st;
+}
+fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "GS %zu", n); put_vrs(c, vr, n);
+    fmi2Status st = send(c, "");
+    if (st > fmi2Warning) return st;
+    for (size_t i = 0; i < c->nstrings; i++) free(c->strings[i]);
+    free(c->strings);
+    c->strings = calloc(n ? n : 1, sizeof(char *)); c->nstrings = n;
+    char *p = payload(c);
+    for (size_t i = 0; i < n; i++) {
+        while (*p == ' ') p++;
+        char *q = p; while (*q && *q != ' ') q++;
+        c->strings[i] = decode(p, (size_t)(q - p));
+        v[i] = c->strings[i];
+        p = q;
+    }
+    return st;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "SR %zu", n); put_vrs(c, vr, n);
+    for (size_t i = 0; i < n; i++) fprintf(c->to, " %.17g", v[i]);
+    return send(c, "");
+}
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "SI %zu", n); put_vrs(c, vr, n);
+    for (size_t i = 0; i < n; i++) fprintf(c->to, " %d", (int)v[i]);
+    return send(c, "");
+}
+fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "SB %zu", n); put_vrs(c, vr, n);
+    for (size_t i = 0; i < n; i++) fprintf(c->to, " %d", v[i] ? 1 : 0);
+    return send(c, "");
+}
+fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "SS %zu", n); put_vrs(c, vr, n);
+    for (size_t i = 0; i < n; i++) { fputc(' ', c->to); encode(c->to, v[i]); }
+    return send(c, "");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    return send(c, "D %.17g %.17g %d", t, h, noSetPrior ? 1 : 0);
+}
+fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
+
+static fmi2Status status_query(Inst *c, int kind) { return send(c, "ST %d", kind); }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
+    fmi2Status st = status_query(c, (int)k);
+    if (st <= fmi2Warning && v) *v = (fmi2Status)strtol(payload(c), NULL, 10);
+    return st;
+}
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    fmi2Status st = status_query(c, (int)k);
+    if (st <= fmi2Warning && v) *v = strtod(payload(c), NULL);
+    return st;
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) {
+    fmi2Status st = status_query(c, (int)k);
+    if (st <= fmi2Warning && v) *v = (fmi2Integer)strtol(payload(c), NULL, 10);
+    return st;
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    fmi2Status st = status_query(c, (int)k);
+    if (st <= fmi2Warning && v) *v = (fmi2Boolean)strtol(payload(c), NULL, 10);
+    return st;
+}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
+    (void)c; (void)k; (void)v; return fmi2Discard;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
+    Inst *c = comp;
+    long id = (state && *state) ? (long)(intptr_t)*state : 0;
+    fmi2Status st = send(c, "GF %ld", id);
+    if (st <= fmi2Warning) *state = (fmi2FMUstate)(intptr_t)strtol(payload(c), NULL, 10);
+    return st;
+}
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) { return send(c, "SF %ld", (long)(intptr_t)state); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    if (!state || !*state) return fmi2OK;
+    fmi2Status st = send(c, "FF %ld", (long)(intptr_t)*state);
+    *state = NULL;
+    return st;
+}
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size) {
+    Inst *c = comp;
+    fmi2Status st = send(c, "SZ %ld", (long)(intptr_t)state);
+    if (st > fmi2Warning) return st;
+    char *p = payload(c);
+    while (*p == ' ') p++;
+    size_t n = strlen(p) / 2;
+    free(c->blob); c->blob = malloc(n ? n : 1); c->nblob = n;
+    for (size_t i = 0; i < n; i++) { unsigned v; sscanf(p + 2 * i, "%2x", &v); c->blob[i] = (unsigned char)v; }
+    *size = n;
+    return st;
+}
+fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte buf[], size_t size) {
+    Inst *c = comp; (void)state;
+    if (!c->blob || size < c->nblob) return fmi2Error;
+    memcpy(buf, c->blob, c->nblob);
+    return fmi2OK;
+}
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte buf[], size_t size, fmi2FMUstate *state) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fputs("DZ ", c->to);
+    for (size_t i = 0; i < size; i++) fprintf(c->to, "%02x", (unsigned char)buf[i]);
+    fmi2Status st = send(c, "");
+    if (st <= fmi2Warning) *state = (fmi2FMUstate)(intptr_t)strtol(payload(c), NULL, 10);
+    return st;
+}
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) {
+    (void)c; (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz; return fmi2Error;
+}
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    (void)c; (void)vr; (void)n; (void)order; (void)value; return fmi2Error;
+}
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    (void)c; (void)vr; (void)n; (void)order; (void)value; return fmi2Error;
+}
