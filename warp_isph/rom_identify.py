@@ -259,7 +259,7 @@ def check_runs(spec: RomSpec, forced_dir: Path, axis: int) -> list[dict]:
         loads = _read_loads(folder / "loads.csv")
         t = loads["time"]
         rom = rom_replay(spec, case.motion(), t)
-        period = p["values"]["motion.period"]
+        period = float(case.data["motion"]["period"])
         sel = t >= 2.0 * period
         sph = loads[name][sel]
         rms = float(np.sqrt(np.mean(sph ** 2)))
