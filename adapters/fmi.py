@@ -99,6 +99,7 @@ import io
 import json
 import logging
 import math
+import os
 import shutil
 import sys
 import tempfile
@@ -877,6 +878,10 @@ def build_script_fmu(script: str | Path, output: str | Path, units: Mapping[str,
     fixed = fix_model_description(md, units, description=description, default_experiment=default_experiment,
                                   unit_definitions=unit_definitions)
     _replace_zip_member(built, "modelDescription.xml", fixed)
+    if os.environ.get("WARP_ISPH_FMU_BINARY", "worker") != "pythonfmu":
+        from warp_isph.adapters.fmu_binary import use_worker_binary
+
+        use_worker_binary(built)    # the model in a worker process: no libpython in the host, FMI statuses
     if osp:
         name = ET.fromstring(fixed).get("modelName")
         write_osp_model_description(built.parent / f"{name}_OspModelDescription.xml", osp)

@@ -59,7 +59,14 @@ static char *decode(const char *s, size_t n) {
 }
 
 static void log_to_host(Inst *c, int status, const char *cat, const char *msg) {
-    if (c->logger) c->logger(c->env, c->name, (fmi2Status)status, cat, "%s", msg);
+    if (!c->logger) return;
+    /* the message is the format string (hosts print it as such): '%' doubled, no arguments */
+    size_t n = strlen(msg), k = 0;
+    char *fmt = malloc(2 * n + 1);
+    for (size_t i = 0; i < n; i++) { fmt[k++] = msg[i]; if (msg[i] == '%') fmt[k++] = '%'; }
+    fmt[k] = 0;
+    c->logger(c->env, c->name, (fmi2Status)status, cat, fmt);
+    free(fmt);
 }
 
 /* Reads the worker's answer: forwards its log lines, keeps the result line; returns its status. */

@@ -21,7 +21,7 @@ pytest.importorskip("pythonfmu")
 fmpy = pytest.importorskip("fmpy")
 
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2Discard,  # noqa: E402
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2Discard, fmi2Error,  # noqa: E402
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy import calloc, free  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -287,13 +287,17 @@ def test_python_state_roundtrip(case_file):
     ({"spacing": -0.01}, "spacing"),
     ({"device": "tpu:7"}, "device"),
 ])
-def test_bad_parameters_discard(tank_fmu, tmp_path, params, reason):
-    s = Slave(tank_fmu, tmp_path).init(**params)
+def test_bad_parameters_are_an_error_at_initialisation(tank_fmu, tmp_path, params, reason):
+    """fmi2ExitInitializationMode returns fmi2Error with the reason logged (a master would read a
+    Discard at each step as "retry with a smaller step"); steps after it are refused too."""
+    s = Slave(tank_fmu, tmp_path)
     try:
         with pytest.raises(FMICallException) as exc:
+            s.init(**params)
+        assert exc.value.status == fmi2Error
+        assert any(status >= fmi2Error and reason in msg for status, msg in s.messages), s.messages
+        with pytest.raises(FMICallException):
             s.fmu.doStep(0.0, H)
-        assert exc.value.status == fmi2Discard
-        assert any(status >= 2 and reason in msg for status, msg in s.messages), s.messages
         assert all(math.isnan(v) for v in s.get(["fy", "eta_left"]))
     finally:
         s.close()
