@@ -3,7 +3,8 @@
 The ROM of linear theory for the seed tank rolled in its y-z plane (3 modes) stepped
 ``--steps`` times at ``--step`` seconds: :class:`warp_isph.rom.TankROM` (``set_inputs`` of 3
 inputs, ``do_step``, ``get_outputs``) and the FMU of :func:`warp_isph.adapters.rom_fmu.build_rom_fmu`
-under fmpy's ``FMU2Slave`` (``setReal`` of 3 inputs, ``doStep``, ``getReal`` of all 9 outputs).
+under fmpy's ``FMU2Slave`` (``setReal`` of 3 inputs, ``doStep``, ``getReal`` of all 9 outputs), with
+the worker-process binary (the default) and with pythonfmu's in-process one.
 
 Usage: ``python benchmarks/rom_bench.py [--steps 5000] [--step 0.01]``; writes ``benchmarks/results/rom.json``.
 """
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import subprocess
 import tempfile
 import time
@@ -49,35 +51,43 @@ def main(argv=None) -> int:
         rom.do_step(t, dt)
         rom.get_outputs()
     python_us = 1e6 * (time.perf_counter() - t0) / n
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "rom.json"
-        path.write_text(json.dumps({"format": ROM_FORMAT, "case": "seed tank, linear theory", **spec.__dict__}))
-        fmu = build_rom_fmu(path, Path(tmp) / "tank_rom.fmu")
-        md = read_model_description(str(fmu))
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        unzip = extract(str(fmu))
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                          instanceName="rom")
-        slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
-        ins = [vr["roll"], vr["roll_vel"], vr["roll_acc"]]
-        outs = [vr[n_] for n_ in ("fx", "fy", "fz", "mx", "my", "mz", "cog_x", "cog_y", "cog_z")]
-        t0 = time.perf_counter()
-        for k in range(n):
-            t = k * dt
-            slave.setReal(ins, [0.02 * math.sin(w * t), 0.02 * w * math.cos(w * t), -0.02 * w * w * math.sin(w * t)])
-            slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
-            slave.getReal(outs)
-        fmu_us = 1e6 * (time.perf_counter() - t0) / n
-        slave.terminate()
-        slave.freeInstance()
+    fmu_us = {}
+    for binary in ("worker", "pythonfmu"):
+        os.environ["WARP_ISPH_FMU_BINARY"] = binary
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "rom.json"
+            path.write_text(json.dumps({"format": ROM_FORMAT, "case": "seed tank, linear theory", **spec.__dict__}))
+            fmu = build_rom_fmu(path, Path(tmp) / "tank_rom.fmu")
+            md = read_model_description(str(fmu))
+            vr = {v.name: v.valueReference for v in md.modelVariables}
+            slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="rom")
+            slave.instantiate()
+            slave.setupExperiment(startTime=0.0)
+            slave.enterInitializationMode()
+            slave.exitInitializationMode()
+            ins = [vr["roll"], vr["roll_vel"], vr["roll_acc"]]
+            outs = [vr[n_] for n_ in ("fx", "fy", "fz", "mx", "my", "mz", "cog_x", "cog_y", "cog_z")]
+            t0 = time.perf_counter()
+            for k in range(n):
+                t = k * dt
+                slave.setReal(ins, [0.02 * math.sin(w * t), 0.02 * w * math.cos(w * t),
+                                    -0.02 * w * w * math.sin(w * t)])
+                slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+                slave.getReal(outs)
+            fmu_us[binary] = 1e6 * (time.perf_counter() - t0) / n
+            slave.terminate()
+            slave.freeInstance()
+    os.environ.pop("WARP_ISPH_FMU_BINARY", None)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=HERE).stdout.strip()
     result = {"commit": commit, "steps": n, "step_s": dt, "modes": 3,
-              "us_per_step": {"python_TankROM": python_us, "fmu_under_fmpy": fmu_us}}
-    print(f"TankROM {python_us:.1f} us per step, FMU under fmpy {fmu_us:.1f} us per step")
+              "us_per_step": {"python_TankROM": python_us, "fmu_under_fmpy_worker_binary": fmu_us["worker"],
+                              "fmu_under_fmpy_pythonfmu_binary": fmu_us["pythonfmu"]},
+              "note": "per step: setReal of 3 inputs, doStep, getReal of 9 outputs; the worker binary makes "
+                      "each call a pipe round trip to the model's process"}
+    print(f"TankROM {python_us:.1f} us per step; FMU under fmpy: worker binary {fmu_us['worker']:.1f} us, "
+          f"pythonfmu binary {fmu_us['pythonfmu']:.1f} us per step")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2))
     return 0
