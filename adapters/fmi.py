@@ -397,7 +397,7 @@ class TankCoSimulation:
         if self.time is None:
             raise RuntimeError("call setup(start_time) before do_step()")
         if self.failed is not None:
-            raise SimulationError(f"a previous step failed ({self.failed}); restore a state with set_state()")
+            raise SimulationError(f"a previous step failed ({self.failed}); restore a saved state first (fmi2SetFMUstate; in Python set_state())")
         t, h = float(current_time), float(step_size)
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"step size must be > 0 s (got {step_size!r})")

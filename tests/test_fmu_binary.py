@@ -1,8 +1,6 @@
 """The FMU binary that runs the model in a worker process: a C host exits cleanly, statuses as FMI says."""
 
-import json
 import re
-import shutil
 import subprocess
 import sys
 import zipfile
@@ -39,11 +37,26 @@ def _slave(fmu):
     return s, {v.name: v.valueReference for v in md.modelVariables}
 
 
-def test_a_c_host_runs_the_fmu_without_python_and_exits_with_0(tank_fmu, tmp_path):
+@pytest.fixture(scope="module")
+def ship_fmu(tmp_path_factory):
+    from warp_isph.adapters.ship_fmu import build_ship_fmu
+
+    d = tmp_path_factory.mktemp("ship")
+    (d / "ship.toml").write_text('[ship]\nname = "two"\nreference_point = [0.0, 0.0, 0.0]\n\n'
+                                 '[[tanks]]\nname = "fore"\ncase = "hydrostatic"\nposition = [2.0, 0.0, 0.0]\n'
+                                 'set = { "numerics.spacing" = 0.005, "tank.plane" = "yz" }\n\n'
+                                 '[[tanks]]\nname = "aft"\ncase = "hydrostatic"\nposition = [-2.0, 0.0, 0.0]\n'
+                                 'set = { "numerics.spacing" = 0.005, "tank.plane" = "yz" }\n')
+    return build_ship_fmu(d / "ship.toml", d / "ship.fmu")
+
+
+@pytest.mark.parametrize("which", ["tank", "ship"])
+def test_a_c_host_runs_the_fmu_without_python_and_exits_with_0(tank_fmu, ship_fmu, tmp_path, which):
+    fmu = {"tank": tank_fmu, "ship": ship_fmu}[which]
     host = tmp_path / "host"
     subprocess.run([compiler(), "-O1", "-o", str(host), str(HERE / "data" / "fmi_host.c"), "-ldl"], check=True)
     unzip = tmp_path / "unzipped"
-    with zipfile.ZipFile(tank_fmu) as z:
+    with zipfile.ZipFile(fmu) as z:
         z.extractall(unzip)
         md = z.read("modelDescription.xml").decode()
     assert (unzip / "resources" / "python.txt").read_text().strip() == sys.executable
@@ -86,5 +99,3 @@ def test_fmi_statuses_bad_parameter_unknown_reference_output_write_garbage_state
     assert s.getReal([vr["fx"]])[0] == after and fx != after              # the state round trip is exact
     s.terminate()
     s.freeInstance()
-    json.dumps(fx)
-    shutil.rmtree(Path(tank_fmu).parent, ignore_errors=True)
