@@ -179,3 +179,20 @@ def test_the_first_row_holds_the_loads_of_the_liquid_at_rest(tmp_path):
     other = Simulation(case, "cpu")
     other.advance(0.01)
     assert (sim.state.particle_x.numpy() == other.state.particle_x.numpy()).all()
+
+
+def test_sigterm_during_start_up_is_an_interrupt_not_a_kill(tmp_path, capsys, monkeypatch):
+    """SIGTERM while the run is still being built (before its own handlers): exit 130, one line."""
+    from warp_isph import simulation
+
+    real = simulation.Simulation._build
+
+    def build(self, *args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(simulation.Simulation, "_build", build)
+    rc = cli.main(["run", "cosine-sloshing", *[a for s in SHORT for a in ("--set", s)], "--out", str(tmp_path),
+                   "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 130 and err.strip().endswith("interrupted") and "Traceback" not in err

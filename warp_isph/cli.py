@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -303,12 +304,33 @@ def _setup_logging(debug: bool) -> None:
     logger.setLevel(logging.DEBUG if debug else logging.WARNING)
 
 
+def _interrupt(signum, _frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``warp-isph`` command line with ``argv`` (None: ``sys.argv[1:]``).
 
     Returns the exit code (module docstring; argparse's own code for usage errors
     and ``--help``); errors are printed on stderr, not raised, except with ``--debug``.
+    SIGTERM before a run installs its own handlers (start-up: imports, kernel builds)
+    ends the command like Ctrl-C: "interrupted", exit 130.
     """
+    try:
+        previous = signal.signal(signal.SIGTERM, _interrupt)
+    except ValueError:                  # not the main thread: leave the signals alone
+        previous = None
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:           # argparse: usage error (2) or --help (0)
