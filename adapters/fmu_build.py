@@ -62,20 +62,33 @@ def build_fmu(case: str | Path, output: str | Path = "tank.fmu", overrides: Sequ
     force_unit, moment_unit = _load_units(dim)
     units = {n: variable_unit(n, force_unit, moment_unit) for n in
              ("spacing", "pivot_x", "pivot_y", "pivot_z", *INPUT_NAMES, *output_names(waves, pressures))}
-    with tempfile.TemporaryDirectory(prefix="warp_isph_fmu_") as tmp:
-        tmp = Path(tmp)
-        script = tmp / f"{SLAVE_MODULE}.py"
-        script.write_text(_SLAVE_SCRIPT.format(model_name=MODEL_NAME))
-        cfg_path = tmp / CONFIG_NAME
-        cfg_path.write_text(json.dumps(config, indent=1))
-        built = build_script_fmu(
-            script, output, units, project_files=[cfg_path], osp=osp_groups(dim), state=True,
-            description=f"warp_isph tank: {base.name} ({'2D ' + plane if dim == 2 else '3D'}); "
-                        f"{base.data['description']}",
-            default_experiment={"startTime": 0.0, "stopTime": data["numerics"]["end_time"],
-                                "stepSize": data["output"]["interval"]})
+    built = build_slave_fmu(_SLAVE_SCRIPT.format(model_name=MODEL_NAME), SLAVE_MODULE, {CONFIG_NAME: config}, output,
+                            units, osp=osp_groups(dim),
+                            description=f"warp_isph tank: {base.name} ({'2D ' + plane if dim == 2 else '3D'}); "
+                                        f"{base.data['description']}",
+                            default_experiment={"startTime": 0.0, "stopTime": data["numerics"]["end_time"],
+                                                "stepSize": data["output"]["interval"]})
     log.info("wrote %s (%s, %d outputs)", built, base.name, len(output_names(waves, pressures)))
     return built
+
+
+def build_slave_fmu(script_text: str, module: str, configs: Mapping[str, dict], output: str | Path,
+                    units: Mapping[str, str], *, files: Mapping[str, str] | None = None, **options) -> Path:
+    """An FMU of a slave script given as text: the script (``<module>.py``), the JSON ``configs``
+    (file name -> data) and further text ``files`` (file name -> text) go into its resources;
+    ``options`` are those of :func:`build_script_fmu` (state on)."""
+    with tempfile.TemporaryDirectory(prefix="warp_isph_fmu_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / f"{module}.py"
+        script.write_text(script_text)
+        extra = []
+        for name, data in configs.items():
+            (tmp / name).write_text(json.dumps(data, indent=1))
+            extra.append(tmp / name)
+        for name, text in (files or {}).items():
+            (tmp / name).write_text(text)
+            extra.append(tmp / name)
+        return build_script_fmu(script, output, units, project_files=extra, state=True, **options)
 
 
 def build_script_fmu(script: str | Path, output: str | Path, units: Mapping[str, str], *,

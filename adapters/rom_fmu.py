@@ -13,11 +13,10 @@ from __future__ import annotations
 import json
 import logging
 import math
-import tempfile
 from pathlib import Path
 
-from warp_isph.adapters.fmi import (_INPUT_DOC, _load_units, _output_doc, build_script_fmu, osp_groups,
-                                    variable_unit)
+from warp_isph.adapters.fmi import _INPUT_DOC, _load_units, _output_doc, osp_groups, variable_unit
+from warp_isph.adapters.fmu_build import build_slave_fmu
 from warp_isph.errors import CaseError
 from warp_isph.rom import INPUT_NAMES, OUTPUT_NAMES, RomSpec, TankROM
 
@@ -176,15 +175,10 @@ def build_rom_fmu(rom_json: str | Path, output: str | Path = "tank_rom.fmu") -> 
                                                                       *OUTPUT_NAMES)}
     keep = {k: data[k] for k in ("format", "case", "dof", "axis", "liquid_mass", "depth", "reference_point", "gravity",
                                  "rigid_mass", "rigid_height", "modes", "dim", "plane")}
-    with tempfile.TemporaryDirectory(prefix="warp_isph_rom_fmu_") as tmp:
-        tmp = Path(tmp)
-        script = tmp / f"{ROM_SLAVE_MODULE}.py"
-        script.write_text(_ROM_SCRIPT.format(model_name=ROM_MODEL_NAME))
-        cfg = tmp / ROM_CONFIG_NAME
-        cfg.write_text(json.dumps(keep, indent=1))
-        groups = [g for g in osp_groups(spec.dim) if all(v in (*INPUT_NAMES, *OUTPUT_NAMES) for v in g[2])]
-        built = build_script_fmu(script, output, units, project_files=[cfg], osp=groups, state=True,
-                                 description=f"warp_isph reduced-order tank of {data.get('case')}: {spec.dof}, "
-                                             f"{len(spec.modes)} modes")
+    groups = [g for g in osp_groups(spec.dim) if all(v in (*INPUT_NAMES, *OUTPUT_NAMES) for v in g[2])]
+    built = build_slave_fmu(_ROM_SCRIPT.format(model_name=ROM_MODEL_NAME), ROM_SLAVE_MODULE, {ROM_CONFIG_NAME: keep},
+                            output, units, osp=groups,
+                            description=f"warp_isph reduced-order tank of {data.get('case')}: {spec.dof}, "
+                                        f"{len(spec.modes)} modes")
     log.info("wrote %s", built)
     return built

@@ -15,14 +15,13 @@ import copy
 import io
 import json
 import math
-import tempfile
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
-from warp_isph.adapters.fmi import (AXES, COG_NAMES, INPUT_NAMES, LOAD_NAMES, _load_units,
-                                    build_script_fmu, osp_groups, variable_unit)
+from warp_isph.adapters.fmi import (AXES, COG_NAMES, INPUT_NAMES, LOAD_NAMES, _load_units, osp_groups,
+                                    variable_unit)
 from warp_isph.errors import CaseError, WarpISPHError
 from warp_isph.motion import pose_to_sname, to_sname
 
@@ -213,8 +212,6 @@ def build_ship_fmu(ship_file: str | Path, output: str | Path = "ship.fmu") -> Pa
     bad ship file or an output name without .fmu."""
     import tomllib
 
-    from warp_isph.case_toml import write_case
-
     output, ship_file = Path(output), Path(ship_file)
     if output.suffix != ".fmu":
         raise CaseError(f"-o {output}: the FMU's file name must end in .fmu")
@@ -223,22 +220,20 @@ def build_ship_fmu(ship_file: str | Path, output: str | Path = "ship.fmu") -> Pa
     dims = {t.model.dim for t in cosim.ship.tanks.values()}
     force_unit, moment_unit = _load_units(3 if 3 in dims or any(cosim.ship.widths[n] != 1.0 for n in cosim.ship.tanks)
                                           else 2)
-    with tempfile.TemporaryDirectory(prefix="warp_isph_ship_fmu_") as tmp:
-        tmp = Path(tmp)
-        files = []
-        for k, t in enumerate(data["tanks"]):
-            case_path = write_case(cosim.ship.tanks[t["name"]].sim.case.to_dict(), tmp / f"tank_{t['name']}.toml")
-            data["tanks"][k] = {**{kk: vv for kk, vv in t.items() if kk != "set"}, "case": case_path.name}
-            files.append(case_path)
-        cfg = tmp / SHIP_CONFIG_NAME
-        cfg.write_text(json.dumps({"ship": data, "output_names": cosim.output_names}, indent=1))
-        script = tmp / f"{SHIP_SLAVE_MODULE}.py"
-        script.write_text(_SHIP_SCRIPT.format(model_name=SHIP_MODEL_NAME))
-        units = {n: variable_unit(n.split("_", 1)[1] if n.split("_", 1)[0] in cosim.ship.tanks else n,
-                                  force_unit, moment_unit) for n in (*INPUT_NAMES, *cosim.output_names)}
-        groups = [g for g in osp_groups(3) if g[1] != "liquid_cog"]
-        return build_script_fmu(script, output, units, project_files=[cfg, *files], osp=groups, state=True,
-                                description=f"warp_isph ship {cosim.ship.name}: {len(cosim.ship.tanks)} tanks")
+    from warp_isph.adapters.fmu_build import build_slave_fmu
+    from warp_isph.case_toml import case_toml
+
+    cases = {}
+    for k, t in enumerate(data["tanks"]):
+        name = f"tank_{t['name']}.toml"
+        cases[name] = case_toml(cosim.ship.tanks[t["name"]].sim.case.to_dict())
+        data["tanks"][k] = {**{kk: vv for kk, vv in t.items() if kk != "set"}, "case": name}
+    units = {n: variable_unit(n.split("_", 1)[1] if n.split("_", 1)[0] in cosim.ship.tanks else n,
+                              force_unit, moment_unit) for n in (*INPUT_NAMES, *cosim.output_names)}
+    return build_slave_fmu(_SHIP_SCRIPT.format(model_name=SHIP_MODEL_NAME), SHIP_SLAVE_MODULE,
+                           {SHIP_CONFIG_NAME: {"ship": data, "output_names": cosim.output_names}}, output, units,
+                           files=cases, osp=[g for g in osp_groups(3) if g[1] != "liquid_cog"],
+                           description=f"warp_isph ship {cosim.ship.name}: {len(cosim.ship.tanks)} tanks")
 
 
 _SHIP_SCRIPT = '''"""FMU entry point of a warp_isph ship (written by warp_isph.adapters.ship_fmu.build_ship_fmu)."""
