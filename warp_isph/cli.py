@@ -38,6 +38,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
                    help="write DIR/checkpoint.npz every SECONDS of simulated time (Ctrl-C and SIGTERM "
                         "always write one); continue with warp-isph resume DIR")
+    r.add_argument("--no-movie", action="store_true",
+                   help="no DIR/animation.gif (written by default when matplotlib is installed)")
     r.add_argument("--overwrite", action="store_true",
                    help="start again in a folder that holds an unfinished run's checkpoint (it is deleted)")
     r.add_argument("--no-progress", action="store_true")
@@ -171,9 +173,20 @@ def _cmd_run(args) -> int:
     writers = []
     if args.usd is not None:
         writers.append(_usd_writer(Path(args.usd) if args.usd else out / "animation.usdc"))
+    if not args.no_movie and _has_matplotlib():
+        from .movie import MovieWriter
+
+        writers.append(MovieWriter(out / "animation.gif", rho=case.data["fluid"]["density"],
+                                   gravity=case.data["gravity"]))
     summary = run_case(case, out, device=device, writers=writers,
                        progress=None if not args.no_progress else False, checkpoint_every=every)
     return _report(summary, case.name, out)
+
+
+def _has_matplotlib() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("matplotlib") is not None
 
 
 def _refuse_unfinished(out: Path, overwrite: bool) -> None:
