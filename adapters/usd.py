@@ -289,6 +289,9 @@ class UsdWriter:
         flush_every: save the open layers every this many frames (1 = every
             frame; 0 = only when a chunk is full and at ``close()``).
         compact: rewrite finished ``.usdc`` layers without dead space.
+        playback_fps: the stage's framesPerSecond (viewers' playback rate, e.g. 24); None =
+            timeCodesPerSecond. timeCodesPerSecond stays the output frames per simulated second,
+            so a stage second is a simulated second.
 
     Raises:
         UsdUnavailableError: usd-core is not installed.
@@ -300,7 +303,8 @@ class UsdWriter:
                  chunk_frames: int | None = DEFAULT_CHUNK_FRAMES,
                  *, clips: bool | None = None, walls: str = "both", force_arrow: bool = True,
                  arrow_scale: float | None = None, color_by: str | None = None,
-                 color_range: tuple[float, float] | None = None, flush_every: int = 1, compact: bool = True) -> None:
+                 color_range: tuple[float, float] | None = None, flush_every: int = 1, compact: bool = True,
+                 playback_fps: float | None = None) -> None:
         _pxr()
         self.path = Path(path).absolute()
         ext = self.path.suffix.lower()
@@ -328,6 +332,9 @@ class UsdWriter:
         self.color_by = color_by
         self.color_range = None if color_range is None else (float(color_range[0]), float(color_range[1]))
         self.flush_every = int(flush_every)
+        if playback_fps is not None and not (playback_fps > 0 and math.isfinite(playback_fps)):
+            raise ValueError(f"playback_fps = {playback_fps}: must be a positive number of frames per second")
+        self.playback_fps = playback_fps
         self.compact = bool(compact) and ext != ".usda"
         self.clip_dir = self.path.with_name(self.path.stem + "_clips")
         self._opened = False
@@ -391,8 +398,8 @@ class UsdWriter:
             UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
         except ImportError:  # pragma: no cover
             pass
-        stage.SetTimeCodesPerSecond(self.fps)
-        stage.SetFramesPerSecond(self.fps)
+        stage.SetTimeCodesPerSecond(self.fps)               # a stage second is a simulated second
+        stage.SetFramesPerSecond(self.playback_fps or self.fps)
         stage.SetStartTimeCode(0.0)
         stage.SetEndTimeCode(0.0)
         world = UsdGeom.Xform.Define(stage, "/World")
@@ -475,7 +482,9 @@ class UsdWriter:
             wp_.SetWidthsInterpolation(UsdGeom.Tokens.constant)
             wp_.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(_extent(wall, 0.5 * dx)))
             wp_.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(Vt.Vec3fArray([pxr.Gf.Vec3f(0.55, 0.55, 0.58)]))
-            wp_.GetPrim().SetDocumentation("wall particles (static), tank frame [m]")
+            wp_.GetPrim().SetDocumentation("wall particles (static), tank frame [m]; purpose guide: shown on request, "
+                                           "so that they do not hide the liquid")
+            UsdGeom.Imageable(wp_.GetPrim()).CreatePurposeAttr(UsdGeom.Tokens.guide)
         if self.walls in ("mesh", "both"):
             closed = bool(len(wall)) and float(np.max(wall[:, 2])) > H + 0.25 * dx
             pts, counts, idx = _tank_surface(info, closed)
@@ -490,6 +499,7 @@ class UsdWriter:
             mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(Vt.Vec3fArray([pxr.Gf.Vec3f(0.7, 0.75, 0.8)]))
             mesh.CreateDisplayOpacityPrimvar(UsdGeom.Tokens.constant).Set(Vt.FloatArray([0.25]))
             mesh.GetPrim().SetDocumentation("inside surfaces of the tank (static), tank frame [m]")
+            _bind_preview_material(stage, mesh.GetPrim(), "/World/Looks/TankShell", opacity=0.25)
 
     def _define_fluid(self, stage, info) -> None:
         pxr = _pxr()
@@ -511,9 +521,12 @@ class UsdWriter:
         else:
             pts.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
                 Vt.Vec3fArray([pxr.Gf.Vec3f(0.15, 0.45, 0.9)]))
+        _bind_preview_material(stage, pts.GetPrim(), "/World/Looks/Fluid", opacity=1.0)
         pv = UsdGeom.PrimvarsAPI(pts.GetPrim())
         for name, tn, doc in (("pressure", Sdf.ValueTypeNames.FloatArray, "pressure [Pa]"),
-                              ("density", Sdf.ValueTypeNames.FloatArray, "density [kg/m^3]"),
+                              ("density", Sdf.ValueTypeNames.FloatArray, "the SPH summation density [kg/m^3] (the "
+                               "kernel sum of the neighbours' masses: the rest density inside the liquid, lower within "
+                               "2h of the free surface, where the support is cut)"),
                               ("freeSurface", Sdf.ValueTypeNames.IntArray, "1 = free-surface particle, 0 = interior")):
             p = pv.CreatePrimvar(name, tn, UsdGeom.Tokens.vertex)
             p.GetAttr().SetDocumentation(doc)
@@ -1268,3 +1281,22 @@ def render_frame_png(stage_path: str | os.PathLike[str], png_path: str | os.Path
 __all__ = ["DEFAULT_CHUNK_FRAMES", "DEFAULT_FILENAME", "UsdUnavailableError", "UsdWriter", "check_stage",
            "flatten_stage",
            "render_frame_png", "summary_text", "validation_errors"]
+
+
+def _bind_preview_material(stage, prim, path: str, opacity: float) -> None:
+    """A UsdPreviewSurface whose diffuse colour reads the prim's ``displayColor`` primvar (so
+    Blender, usdview and Omniverse render the per-particle colours), bound to ``prim``."""
+    pxr = _pxr()
+    UsdShade, Sdf = pxr.UsdShade, pxr.Sdf
+    mat = UsdShade.Material.Define(stage, path)
+    shader = UsdShade.Shader.Define(stage, path + "/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    reader = UsdShade.Shader.Define(stage, path + "/DisplayColor")
+    reader.CreateIdAttr("UsdPrimvarReader_float3")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("displayColor")
+    color = reader.CreateOutput("result", Sdf.ValueTypeNames.Float3)
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(color)
+    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.6)
+    shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(float(opacity))
+    mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(prim).Bind(mat)

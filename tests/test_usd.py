@@ -316,3 +316,28 @@ def test_pressure_colours_and_flattening(tmp_path):
         want = np.clip(np.rint(frames[k].pressure.astype(np.float32).astype(np.float64) / 500.0 * 63), 0, 63)
         np.testing.assert_array_equal(idx, want)
         assert len(col.ComputeFlattened(k)) == len(frames[k].pressure)
+
+
+def test_the_cli_stage_reads_well_in_viewers(tmp_path):
+    """`warp-isph run --usd`: the fluid coloured per particle by pressure through a bound
+    UsdPreviewSurface, wall particles as guides, 24 fps playback with a stage second a simulated
+    second, and frame 0 with the solved pressure (the initial state's solve)."""
+    from pxr import Usd, UsdGeom, UsdShade
+
+    from warp_isph import cli
+    from warp_isph.adapters.usd import FLUID_PRIM, WALLS_PRIM
+
+    assert cli.main(["run", "cosine-sloshing", "--set", "numerics.spacing=0.005", "--set", "numerics.end_time=0.02",
+                     "--set", "output.report=false", "--no-movie", "--usd", "--out", str(tmp_path),
+                     "--no-progress"]) == 0
+    stage = Usd.Stage.Open(str(tmp_path / "animation.usdc"))
+    assert stage.GetFramesPerSecond() == 24.0 and stage.GetTimeCodesPerSecond() == pytest.approx(200.0)
+    fluid = stage.GetPrimAtPath(FLUID_PRIM)
+    pv = UsdGeom.PrimvarsAPI(fluid)
+    assert pv.GetPrimvar("displayColor").GetInterpolation() == UsdGeom.Tokens.vertex
+    material = UsdShade.MaterialBindingAPI(fluid).ComputeBoundMaterial()[0]
+    shader = UsdShade.Shader(stage.GetPrimAtPath(str(material.GetPath()) + "/Surface"))
+    assert shader.GetIdAttr().Get() == "UsdPreviewSurface" and shader.GetInput("diffuseColor").HasConnectedSource()
+    assert UsdGeom.Imageable(stage.GetPrimAtPath(WALLS_PRIM + "/Particles")).ComputePurpose() == UsdGeom.Tokens.guide
+    p0 = np.asarray(pv.GetPrimvar("pressure").Get(0))
+    assert p0.max() == pytest.approx(1000.0 * 9.81 * 0.05, rel=0.15) and p0.min() >= 0.0

@@ -35,6 +35,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a case key, e.g. --set numerics.spacing=0.002 (repeatable)")
     r.add_argument("--usd", nargs="?", const="", default=None, metavar="PATH",
                    help="also write a USD animation (default DIR/animation.usdc)")
+    r.add_argument("--usd-color", choices=["pressure", "none"], default="pressure",
+                   help="colour the USD fluid by pressure (0 to rho g H, viridis; default) or not")
+    r.add_argument("--usd-fps", type=float, default=24.0,
+                   help="the stage's playback frames per second (default 24; a stage second is a simulated one)")
     r.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
                    help="write DIR/checkpoint.npz every SECONDS of simulated time (Ctrl-C and SIGTERM "
                         "always write one); continue with warp-isph resume DIR")
@@ -129,11 +133,12 @@ def _out_dir(path: Path) -> Path:
     return path
 
 
-def _usd_writer(path: Path):
+def _usd_writer(path: Path, color: str = "pressure", fps: float = 24.0):
     try:
         from warp_isph.adapters.usd import UsdWriter
 
-        return UsdWriter(path)      # pxr is imported here: a missing usd-core raises ImportError
+        # pxr is imported here: a missing usd-core raises ImportError
+        return UsdWriter(path, color_by=None if color == "none" else color, playback_fps=fps)
     except ImportError as exc:
         raise CaseError(f"--usd: {exc}; allowed: install usd-core (pip install warp-isph[usd])") from None
 
@@ -172,7 +177,8 @@ def _cmd_run(args) -> int:
     _refuse_unfinished(out, args.overwrite)
     writers = []
     if args.usd is not None:
-        writers.append(_usd_writer(Path(args.usd) if args.usd else out / "animation.usdc"))
+        writers.append(_usd_writer(Path(args.usd) if args.usd else out / "animation.usdc", args.usd_color,
+                                   args.usd_fps))
     if not args.no_movie and _has_matplotlib():
         from .movie import MovieWriter
 

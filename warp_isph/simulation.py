@@ -103,6 +103,7 @@ class Simulation(Snapshots):
         self.max_density_error = 0.0
         self._volume_probes = self._make_volume_probes()
         self._initial_loads = None
+        self._initial_fields = None
         self.volume0 = None
         self.max_volume_change = 0.0
         self.control_time = 0.0
@@ -204,6 +205,9 @@ class Simulation(Snapshots):
             snap = self.snapshot()
             self.step(INITIAL_SOLVE_FRACTION * self.first_dt)
             self._initial_loads = self.solver.loads()
+            nf = self.model.n_fluid        # the solve's fields, for frame 0's outputs
+            self._initial_fields = (self.state.particle_p.numpy()[:nf].copy(),
+                                    (self.solver.dirichlet.numpy()[:nf] != 0).astype(np.int32))
             self.restore_snapshot(snap)
         return self._initial_loads
 
@@ -297,11 +301,15 @@ class Simulation(Snapshots):
         """The current fluid particles, loads and frame pose as output frame number ``index``."""
         nf = self.model.n_fluid
         s = self.state
-        loads = self.loads()
+        loads = self.loads()          # before the first step: a pressure solve of the initial state ...
+        if self.steps == 0:           # ... whose pressure and free surface frame 0 shows
+            pressure, surface = self._initial_fields
+        else:
+            pressure = s.particle_p.numpy()[:nf].copy()
+            surface = (self.solver.dirichlet.numpy()[:nf] != 0).astype(np.int32)
         return Frame(index=index, time=self.time, positions=s.particle_x.numpy()[:nf].copy(),
-                     velocities=s.particle_v.numpy()[:nf].copy(), pressure=s.particle_p.numpy()[:nf].copy(),
-                     density=s.particle_rho.numpy()[:nf].copy(),
-                     free_surface=(self.solver.dirichlet.numpy()[:nf] != 0).astype(np.int32),
+                     velocities=s.particle_v.numpy()[:nf].copy(), pressure=pressure.copy(),
+                     density=s.particle_rho.numpy()[:nf].copy(), free_surface=surface.copy(),
                      force=loads.force, moment=loads.moment, rotation=self.control.rotation.copy(),
                      origin=self.control.origin.copy())
 
