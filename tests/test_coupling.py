@@ -237,3 +237,18 @@ def test_readme_coupling_loop_runs():
     namespace: dict = {}
     exec(compile(code.replace("range(500)", "range(2)"), "README.md", "exec"), namespace)   # noqa: S102
     assert namespace["out"].time == pytest.approx(0.04) and math.isfinite(namespace["K"])
+
+
+def test_a_very_long_ship_step_is_announced(model, caplog, monkeypatch):
+    """A ship step of more than LONG_STEP_SUBSTEPS SPH steps (lowered to 5 here) is warned about before it runs (the
+    FMU forwards the warning to the host's log); it is not refused."""
+    import logging
+
+    from warp_isph import coupling
+
+    monkeypatch.setattr(logging.getLogger("warp_isph"), "propagate", True)
+    monkeypatch.setattr(coupling, "LONG_STEP_SUBSTEPS", 5)
+    tank = CoupledTank(model)
+    with caplog.at_level(logging.WARNING, logger="warp_isph"):
+        tank.advance(0.02)
+    assert "SPH steps" in caplog.text and "communication steps of up to" in caplog.text

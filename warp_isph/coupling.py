@@ -31,6 +31,7 @@ different devices); they share the compiled kernels and nothing else.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Sequence
@@ -43,6 +44,8 @@ from .model import Model
 from .motion import IN_PLANE, MotionSample, MotionSource
 from .simulation import Simulation, Snapshot
 
+log = logging.getLogger(__name__)
+
 if TYPE_CHECKING:
     from pathlib import Path
 
@@ -51,6 +54,9 @@ if TYPE_CHECKING:
     from .case import Case
     from .config import SolverConfig
     from .probes import PressureProbe, WaveProbe
+
+
+LONG_STEP_SUBSTEPS = 2000     # a ship step needing more SPH steps than this is warned about (a slow call)
 
 
 class ShipStepMotion(MotionSource):
@@ -207,6 +213,11 @@ class CoupledTank:
         else:
             mo.end = self._motion(pose, vel, acc)
         mo.t0, mo.h = self.sim.time, h
+        stable = self.sim.state.stable_dt or self.sim.first_dt
+        if stable > 0.0 and h / stable > LONG_STEP_SUBSTEPS:
+            log.warning("a ship step of %.4g s takes about %.3g SPH steps (stable step %.3g s): the call will take "
+                        "a while; communication steps of up to %.3g s keep it under %d SPH steps", h, h / stable,
+                        stable, LONG_STEP_SUBSTEPS * stable, LONG_STEP_SUBSTEPS)
         sums = np.zeros((4, 3))
         counts = [0, 0.0]
         sim = self.sim
