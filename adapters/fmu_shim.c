@@ -2,8 +2,11 @@
  *
  * fmi2Instantiate starts `<python> -m warp_isph.adapters.fmu_worker <resources>` (python from the
  * environment variable WARP_ISPH_FMU_PYTHON, else resources/python.txt, the interpreter that built
- * the FMU) and every FMI call becomes one line on its stdin; the worker answers with zero or more
+ * the FMU) and FMI calls become lines on its stdin; the worker answers each with zero or more
  * log lines "L <status> <category> <message>" and one result line "R <status> <values...>".
+ * fmi2SetReal of inputs is kept here and sent with the next call (fmi2DoStep carries it), and the
+ * answers of fmi2ExitInitializationMode and fmi2DoStep carry every Real output, so fmi2GetReal of
+ * outputs needs no round trip: one per communication step.
  * Strings travel percent-encoded, numbers as %.17g. The host never loads libpython: no Python
  * finalisation runs in it, a solver crash stays in the worker (the call then returns fmi2Fatal),
  * and every status is the worker's (fmi2Error for bad parameters at initialisation, for an
@@ -35,6 +38,13 @@ typedef struct {
     size_t nstrings;
     unsigned char *blob; /* serialized state of the last fmi2SerializedFMUstateSize */
     size_t nblob;
+    unsigned *in_vr, *out_vr;   /* Real inputs (fmi2SetReal buffered here until fmi2DoStep) and outputs */
+    size_t n_in, n_out;
+    double *out_val;            /* the outputs after the last step (fmi2GetReal answered from here) */
+    int out_valid;
+    unsigned *pend_vr;          /* inputs set since the last call that reached the worker */
+    double *pend_val;
+    size_t n_pend;
 } Inst;
 
 static void encode(FILE *f, const char *s) {
@@ -95,12 +105,56 @@ static fmi2Status answer(Inst *c) {
     }
 }
 
-static fmi2Status send(Inst *c, const char *fmt, ...) {
+static fmi2Status vsend_raw(Inst *c, const char *fmt, va_list ap) {
     if (!c || c->dead) return fmi2Fatal;
-    va_list ap; va_start(ap, fmt); vfprintf(c->to, fmt, ap); va_end(ap);
+    vfprintf(c->to, fmt, ap);
     fputc('\n', c->to);
     if (fflush(c->to) != 0) { c->dead = 1; return fmi2Fatal; }
     return answer(c);
+}
+
+static fmi2Status send_raw(Inst *c, const char *fmt, ...) {
+    va_list ap; va_start(ap, fmt); fmi2Status st = vsend_raw(c, fmt, ap); va_end(ap); return st;
+}
+
+static void write_pending(Inst *c) {       /* " n vr... v..." of the buffered inputs */
+    fprintf(c->to, " %zu", c->n_pend);
+    for (size_t i = 0; i < c->n_pend; i++) fprintf(c->to, " %u", c->pend_vr[i]);
+    for (size_t i = 0; i < c->n_pend; i++) fprintf(c->to, " %.17g", c->pend_val[i]);
+    c->n_pend = 0;
+}
+
+/* Sends the buffered inputs before any other call reaches the worker (calls stay in order). */
+static fmi2Status flush(Inst *c) {
+    if (!c || c->dead) return fmi2Fatal;
+    if (!c->n_pend) return fmi2OK;
+    fputs("SR", c->to);
+    write_pending(c);
+    return send_raw(c, "");
+}
+
+static fmi2Status send(Inst *c, const char *fmt, ...) {
+    fmi2Status st = flush(c);
+    if (st > fmi2Warning) return st;
+    c->out_valid = 0;
+    va_list ap; va_start(ap, fmt); st = vsend_raw(c, fmt, ap); va_end(ap); return st;
+}
+
+static long find(const unsigned *a, size_t n, unsigned vr) {
+    for (size_t i = 0; i < n; i++) if (a[i] == vr) return (long)i;
+    return -1;
+}
+
+static void read_outputs(Inst *c, char *p) {      /* the output values after a result's status */
+    for (size_t i = 0; i < c->n_out; i++) c->out_val[i] = strtod(p, &p);
+    c->out_valid = 1;
+}
+
+static unsigned *read_vrs(char **p, size_t *n) {
+    *n = (size_t)strtoul(*p, p, 10);
+    unsigned *v = calloc(*n ? *n : 1, sizeof(unsigned));
+    for (size_t i = 0; i < *n; i++) v[i] = (unsigned)strtoul(*p, p, 10);
+    return v;
 }
 
 /* the values after "R <status>" */
@@ -176,22 +230,29 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     c->to = fdopen(in[1], "w");
     c->from = fdopen(out[0], "r");
     fprintf(c->to, "I "); encode(c->to, c->name); fputc(' ', c->to); encode(c->to, guid ? guid : "");
-    fmi2Status st = send(c, " %d", loggingOn ? 1 : 0);
+    fmi2Status st = send_raw(c, " %d", loggingOn ? 1 : 0);
     if (st > fmi2Warning) {
         fmi2FreeInstance(c);
         return NULL;
     }
+    char *p = payload(c);                   /* the Real inputs and outputs: " n vr... n vr..." */
+    c->in_vr = read_vrs(&p, &c->n_in);
+    c->out_vr = read_vrs(&p, &c->n_out);
+    c->out_val = calloc(c->n_out ? c->n_out : 1, sizeof(double));
+    c->pend_vr = calloc(c->n_in ? c->n_in : 1, sizeof(unsigned));
+    c->pend_val = calloc(c->n_in ? c->n_in : 1, sizeof(double));
     return c;
 }
 
 void fmi2FreeInstance(fmi2Component comp) {
     Inst *c = comp;
     if (!c) return;
-    if (!c->dead) { fputs("Q\n", c->to); fflush(c->to); }
+    if (!c->dead) { flush(c); fputs("Q\n", c->to); fflush(c->to); }
     fclose(c->to); fclose(c->from);
     int status; waitpid(c->pid, &status, 0);
     for (size_t i = 0; i < c->nstrings; i++) free(c->strings[i]);
     free(c->strings); free(c->line); free(c->blob);
+    free(c->in_vr); free(c->out_vr); free(c->out_val); free(c->pend_vr); free(c->pend_val);
     free(c);
 }
 
@@ -204,7 +265,12 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol
     return send(c, "S %d %.17g %.17g %d %.17g", tolDef ? 1 : 0, tol, start, stopDef ? 1 : 0, stop);
 }
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return send(c, "E"); }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return send(c, "X"); }
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
+    Inst *c = comp;
+    fmi2Status st = send(c, "X");
+    if (st <= fmi2Warning) read_outputs(c, payload(c));
+    return st;
+}
 fmi2Status fmi2Terminate(fmi2Component c) { return send(c, "T"); }
 fmi2Status fmi2Reset(fmi2Component c) { return send(c, "Z"); }
 
@@ -215,29 +281,35 @@ static fmi2Status put_vrs(Inst *c, const fmi2ValueReference vr[], size_t n) {
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    if (c->out_valid) {                     /* outputs after a step: from the cache, no round trip */
+        size_t k = 0;
+        for (; k < n; k++) { long at = find(c->out_vr, c->n_out, vr[k]); if (at < 0) break; v[k] = c->out_val[at]; }
+        if (k == n) return fmi2OK;
+    }
+    if (flush(c) > fmi2Warning) return fmi2Fatal;
     fprintf(c->to, "GR %zu", n); put_vrs(c, vr, n);
-    fmi2Status st = send(c, "");
+    fmi2Status st = send_raw(c, "");
     if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = strtod(p, &p); }
     return st;
 }
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
-    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
     fprintf(c->to, "GI %zu", n); put_vrs(c, vr, n);
-    fmi2Status st = send(c, "");
+    fmi2Status st = send_raw(c, "");
     if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = (fmi2Integer)strtol(p, &p, 10); }
     return st;
 }
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
-    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
     fprintf(c->to, "GB %zu", n); put_vrs(c, vr, n);
-    fmi2Status st = send(c, "");
+    fmi2Status st = send_raw(c, "");
     if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = (fmi2Boolean)strtol(p, &p, 10); }
     return st;
 }
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
-    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
     fprintf(c->to, "GS %zu", n); put_vrs(c, vr, n);
-    fmi2Status st = send(c, "");
+    fmi2Status st = send_raw(c, "");
     if (st > fmi2Warning) return st;
     for (size_t i = 0; i < c->nstrings; i++) free(c->strings[i]);
     free(c->strings);
@@ -255,31 +327,56 @@ fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    size_t k = 0;
+    for (; k < n && find(c->in_vr, c->n_in, vr[k]) >= 0; k++) {}
+    if (k == n) {                           /* inputs: kept here, sent with the next call */
+        for (k = 0; k < n; k++) {
+            long at = find(c->pend_vr, c->n_pend, vr[k]);
+            if (at < 0) { at = (long)c->n_pend++; c->pend_vr[at] = vr[k]; }
+            c->pend_val[at] = v[k];
+        }
+        for (k = 0; k < n; k++) {           /* an input read back is the value just set */
+            long at = find(c->out_vr, c->n_out, vr[k]);
+            if (at >= 0) c->out_val[at] = v[k];
+        }
+        return fmi2OK;
+    }
+    if (flush(c) > fmi2Warning) return fmi2Fatal;
+    c->out_valid = 0;
     fprintf(c->to, "SR %zu", n); put_vrs(c, vr, n);
     for (size_t i = 0; i < n; i++) fprintf(c->to, " %.17g", v[i]);
-    return send(c, "");
+    return send_raw(c, "");
 }
 fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
-    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
+    c->out_valid = 0;
     fprintf(c->to, "SI %zu", n); put_vrs(c, vr, n);
     for (size_t i = 0; i < n; i++) fprintf(c->to, " %d", (int)v[i]);
-    return send(c, "");
+    return send_raw(c, "");
 }
 fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
-    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
+    c->out_valid = 0;
     fprintf(c->to, "SB %zu", n); put_vrs(c, vr, n);
     for (size_t i = 0; i < n; i++) fprintf(c->to, " %d", v[i] ? 1 : 0);
-    return send(c, "");
+    return send_raw(c, "");
 }
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
-    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
+    c->out_valid = 0;
     fprintf(c->to, "SS %zu", n); put_vrs(c, vr, n);
     for (size_t i = 0; i < n; i++) { fputc(' ', c->to); encode(c->to, v[i]); }
-    return send(c, "");
+    return send_raw(c, "");
 }
 
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
-    return send(c, "D %.17g %.17g %d", t, h, noSetPrior ? 1 : 0);
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    fprintf(c->to, "D %.17g %.17g %d", t, h, noSetPrior ? 1 : 0);
+    write_pending(c);
+    c->out_valid = 0;
+    fmi2Status st = send_raw(c, "");
+    if (st <= fmi2Warning) read_outputs(c, payload(c));
+    return st;
 }
 fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
 
@@ -341,10 +438,10 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byt
     return fmi2OK;
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte buf[], size_t size, fmi2FMUstate *state) {
-    Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
+    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
     fputs("DZ ", c->to);
     for (size_t i = 0; i < size; i++) fprintf(c->to, "%02x", (unsigned char)buf[i]);
-    fmi2Status st = send(c, "");
+    fmi2Status st = send_raw(c, "");
     if (st <= fmi2Warning) *state = (fmi2FMUstate)(intptr_t)strtol(payload(c), NULL, 10);
     return st;
 }

@@ -58,6 +58,8 @@ class Worker:
         self.states: dict[int, object] = {}
         self.next_state = 1
         self.last_step = OK
+        self.inputs: list[int] = []
+        self.outputs: list[int] = []
 
     def _slave_class(self):
         sys.path.insert(0, str(self.resources))
@@ -107,8 +109,14 @@ class Worker:
     def _handle(self, cmd: str, args: list[str]) -> None:
         s = self.slave
         if cmd == "I":
+            from pythonfmu import Fmi2Causality, Real
+
             self.slave = self._slave_class()(instance_name=_dec(args[0]), resources=str(self.resources))
-            self.reply(OK)
+            reals = [(vr, v) for vr, v in self.slave.vars.items() if isinstance(v, Real)]
+            self.inputs = [vr for vr, v in reals if v.causality == Fmi2Causality.input and v.setter is not None]
+            self.outputs = [vr for vr, v in reals if v.causality == Fmi2Causality.output]
+            self.reply(OK, [str(len(self.inputs)), *map(str, self.inputs), str(len(self.outputs)),
+                            *map(str, self.outputs)])
         elif cmd == "G":
             self.reply(OK)
         elif cmd == "S":
@@ -121,17 +129,20 @@ class Worker:
             self.reply(OK)
         elif cmd == "X":
             s.exit_initialization_mode()
-            self.reply(OK)
+            self.reply(OK, self._outputs())
         elif cmd == "T":
             s.terminate()
             self.reply(OK)
         elif cmd == "Z":
             self.log(ERROR, "fmi2Reset is not supported: free the instance and instantiate again")
             self.reply(ERROR)
-        elif cmd == "D":
+        elif cmd == "D":                     # t h noSetPrior, then the inputs set since the last call
+            n = int(args[3])
+            if n:
+                s.set_real([int(v) for v in args[4:4 + n]], [float(v) for v in args[4 + n:4 + 2 * n]])
             ok = s.do_step(float(args[0]), float(args[1]))
             self.last_step = OK if ok or ok is None else DISCARD
-            self.reply(self.last_step)
+            self.reply(self.last_step, self._outputs())
         elif cmd in ("GR", "GI", "GB", "GS"):
             vrs = [int(v) for v in args[1:1 + int(args[0])]]
             self._check_vrs(vrs)
@@ -177,6 +188,10 @@ class Worker:
         else:
             self.log(ERROR, f"unknown command {cmd!r}")
             self.reply(ERROR)
+
+    def _outputs(self) -> list[str]:
+        """The Real outputs' values (the shim answers fmi2GetReal of outputs from them)."""
+        return [_num(v) for v in self.slave.get_real(self.outputs)]
 
     def _check_vrs(self, vrs: list[int], settable: bool = False) -> None:
         from pythonfmu import Fmi2Causality
