@@ -2,6 +2,13 @@
 
 import warp as wp
 
+# A wall particle is in contact with the liquid when a fluid particle lies within
+# WALL_CONTACT_Q * h of it (three quarters of the 2h support). At the support's rim the
+# Laplacian weight goes to zero: a wall cluster held only by such a coupling makes a PPE
+# block that is singular to round-off, and its density source then drives the CG solve
+# to ~1e10 Pa (SPHERIC-10 at 6.95 s: one fluid particle at 1.999 h from a wall).
+WALL_CONTACT_Q = wp.constant(1.5)
+
 
 @wp.struct
 class FrameMotion:

@@ -1,0 +1,105 @@
+"""The summation density, the position divergence and the density ratio of a step.
+
+Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all layers); sums are in
+gather form: each thread writes only its own particle (:mod:`warp_isph.kernels.step`).
+"""
+
+import warp as wp
+
+from .sph import beyond_support, kernel_grad, kernel_w, pair_density
+from .types import WALL_CONTACT_Q
+
+
+@wp.kernel
+def density(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    contact_q: float,
+    rho: wp.array(dtype=float),
+    div_v: wp.array(dtype=float),
+    fluid_neighbours: wp.array(dtype=wp.int32),
+    liquid: wp.array(dtype=float),
+):
+    """Summation density, eq. (13) with A = rho, over fluid and wall particles,
+    and the velocity divergence in difference form,
+    div u_i = sum_j (m/rho_ref) (u_j - u_i) . grad_i W_ij (exact for a uniform
+    field even where the support is cut by the free surface); and the number of
+    fluid particles within ``contact_q`` h (a wall particle's liquid contact:
+    WALL_CONTACT_Q for the seed's wall rows, 2 -- the support -- for Neumann
+    rows, which couple a wall particle to the liquid alone); and the liquid
+    fraction of the support the walls leave, c_f / (1 - c_w), c_f and c_w the
+    colour sums sum V W over the fluid (self included) and over the walls,
+    V = m / rho_ref: 1 inside the liquid and next to a wall, the flat-lattice
+    values at a free surface, small for a splash against a wall."""
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    w0 = mass * kernel_w(0.0, inv_h, alpha, kind)
+    s = w0
+    sw = float(0.0)
+    d = float(0.0)
+    nf = int(0)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        rij = xi - x[j]
+        if beyond_support(rij, inv_h):
+            continue
+        r = wp.length(rij)
+        w = kernel_w(r, inv_h, alpha, kind)
+        s += mass * w
+        d += wp.dot(v[j] - vi, kernel_grad(rij, inv_h, alpha, kind))
+        if j < n_fluid:
+            if r * inv_h < contact_q:
+                nf += 1
+        else:
+            sw += mass * w
+    rho[i] = s
+    div_v[i] = d * mass / rho_ref
+    fluid_neighbours[i] = wp.int32(nf)
+    liquid[i] = ((s - sw) / rho_ref) / wp.max(1.0 - sw / rho_ref, 0.05)
+
+
+@wp.kernel
+def div_position(
+    x: wp.array(dtype=wp.vec3),
+    rho: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    out: wp.array(dtype=float),
+):
+    """div r = -sum_j m_j/rho_j r_ij . grad_i W_ij (= dimension inside the liquid)."""
+    i = wp.tid()
+    xi = x[i]
+    s = float(0.0)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        rij = xi - x[j]
+        if beyond_support(rij, inv_h):
+            continue
+        s -= mass / pair_density(j, n_fluid, rho, rho_ref) * wp.dot(rij, kernel_grad(rij, inv_h, alpha, kind))
+    out[i] = s
+
+
+@wp.kernel
+def density_ratio(rho: wp.array(dtype=float), rho_rest: wp.array(dtype=float), out: wp.array(dtype=float)):
+    i = wp.tid()
+    out[i] = rho[i] / rho_rest[i]
+
+
+@wp.kernel
+def set_scalar(value: float, out: wp.array(dtype=float)):
+    out[0] = value

@@ -1,0 +1,202 @@
+"""The pressure Poisson equation of a step: its rows, right-hand side and the pressure's reference.
+
+Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all layers); sums are in
+gather form: each thread writes only its own particle (:mod:`warp_isph.kernels.step`).
+"""
+
+import warp as wp
+
+from .sph import beyond_support, laplacian_weight, pair_density
+from .types import FrameMotion, body_force
+
+
+@wp.kernel
+def assemble_ppe(
+    x: wp.array(dtype=wp.vec3),
+    rho: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    dirichlet: wp.array(dtype=wp.int32),
+    p_dir: wp.array(dtype=float),
+    p_prev: wp.array(dtype=float),
+    rho_rest: wp.array(dtype=float),
+    div_v: wp.array(dtype=float),
+    w_div: float,
+    w_rho: float,
+    dt_rho: float,
+    rho_near_surface: float,
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    eta2: float,
+    dt: wp.array(dtype=float),
+    wall_neumann: int,
+    frame: wp.array(dtype=FrameMotion),
+    diag: wp.array(dtype=wp.float64),
+    offd: wp.array2d(dtype=wp.float32),
+    ppe_count: wp.array(dtype=wp.int32),
+    ppe_col: wp.array2d(dtype=wp.int32),
+    rhs: wp.array(dtype=wp.float64),
+    x0: wp.array(dtype=wp.float64),
+):
+    """Rows of M p = b, M = -(Laplacian (19)), symmetric positive definite.
+
+    Stored compact: row i has ``ppe_count[i]`` off-diagonal entries
+    ``offd[i, k]`` at columns ``ppe_col[i, k]``, only the non-zero couplings
+    to unknowns (neighbours beyond the support, Dirichlet and inactive
+    columns are dropped), so the CG's products touch no padding.
+
+    (M p)_i = sum_j w_ij (p_i - p_j); a Dirichlet neighbour's known p_j moves
+    to the right-hand side (w_ij p_j), which keeps M symmetric.
+    Every active row, fluid or wall, carries the source
+        b_i = w_div * (-div u*_i / dt)
+            + w_rho * (rho*_i - rho_rest_i) / (rho_ref dt_rho^2),
+    the first the divergence-free source (Cummins & Rudman 1999), the second
+    the seed's density-invariant source, eq. (10); dt_rho is dt itself for the
+    seed's "density" source and a running mean of the recent steps for the
+    "mixed" source's relaxation (its pressure then does not jump with the
+    step-to-step changes of the adaptive step; :func:`warp_isph.config.relaxation_step`);
+    rho_rest is the particle's density in the resting, completely filled tank (rho_ref for fluid; for a
+    wall particle, that of its place in the wall lattice), so liquid pressing
+    on a wall raises the wall particles' density and pressure, as in the seed.
+    With ``rho_near_surface`` = 0, rows next to a Dirichlet particle keep only
+    a compression (rho* > rho_rest) in the density term: their summation
+    density is cut by the surface, which would otherwise read as suction.
+    Dirichlet rows: identity with b = p_dir (see :func:`surface_pressure`).
+    With ``wall_neumann`` = 1 a wall row couples the wall particle to the
+    liquid alone (no wall-wall terms) and its source is the same operator
+    applied to the body-force pressure field,
+        b_w = sum_j w_wj rho_ref f((r_w + r_j)/2) . (r_w - r_j), j fluid,
+    f the body force of the frame (gravity and frame inertia): the wall
+    pressure is the weighted mean of its liquid neighbours' pressures carried
+    to the wall particle with the gradient rho f, so it continues the liquid's
+    with dp/dn = rho f.n (a hydrostatic field solves the wall rows exactly,
+    cut supports included) and follows the liquid's pressure along the wall.
+    Wall-wall terms would impose the hydrostatic gradient inside the wall in
+    every direction: along a vertical wall against the liquid's dynamic
+    pressure (a 3D tank 5 particles wide sloshed 4.5 % too slowly with them,
+    1.1 % without), along the floor against its horizontal gradient.
+    Wall particles out of the problem (flag 4) are left out of every row.
+    """
+    i = wp.tid()
+    count = nbr_count[i]
+    if dirichlet[i] != 0:
+        diag[i] = wp.float64(1.0)
+        rhs[i] = wp.float64(p_dir[i])
+        x0[i] = wp.float64(p_dir[i])
+        ppe_count[i] = 0
+        return
+    xi = x[i]
+    rho_i = pair_density(i, n_fluid, rho, rho_ref)
+    # the diagonal sums the very float64 values stored off the diagonal, so that a row of a
+    # completely filled tank sums to zero in float64 and the singular matrix stays positive
+    # semi-definite (a float32 sum left the rows off by ~1e-7 relative: an eigenvalue of
+    # -4e-6 where 0 belongs, and the CG of the upright full tank diverged after 40 iterations)
+    d = wp.float64(0.0)
+    bd = float(0.0)
+    near = float(1.0)
+    m = int(0)
+    neumann = wall_neumann != 0 and i >= n_fluid
+    bn = float(0.0)
+    for k in range(count):
+        j = nbr_index[i, k]
+        if dirichlet[j] == 4:
+            continue
+        if neumann and j >= n_fluid:
+            continue
+        rij = xi - x[j]
+        if beyond_support(rij, inv_h):
+            continue
+        w = laplacian_weight(rij, rho_i, pair_density(j, n_fluid, rho, rho_ref), mass, inv_h, alpha, kind, eta2)
+        if w == 0.0:
+            continue
+        d += wp.float64(w)
+        if neumann:
+            bn += w * wp.dot(body_force(frame[0], 0.5 * (xi + x[j]), wp.vec3(0.0, 0.0, 0.0)), rij)
+        if dirichlet[j] != 0:
+            bd += w * p_dir[j]
+            if j < n_fluid and w > 0.0:
+                near = rho_near_surface
+        else:
+            offd[i, m] = -w
+            ppe_col[i, m] = j
+            m += 1
+    ppe_count[i] = m
+    diag[i] = d
+    h = dt[0]
+    drho = rho[i] - rho_rest[i]
+    if near < 1.0:
+        drho = wp.max(drho, 0.0)
+    src = -w_div * div_v[i] / h + w_rho * drho / (rho_ref * dt_rho * dt_rho)
+    if neumann:
+        src = rho_ref * bn
+    rhs[i] = wp.float64(src + bd)
+    x0[i] = wp.float64(p_prev[i])
+
+
+@wp.kernel
+def rhs_rows(b: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32), out: wp.array2d(dtype=wp.float64)):
+    i = wp.tid()
+    if dirichlet[i] == 0:
+        out[i, 0] = b[i]
+        out[i, 1] = wp.float64(1.0)
+    else:
+        out[i, 0] = wp.float64(0.0)
+        out[i, 1] = wp.float64(0.0)
+
+
+@wp.kernel
+def rhs_remove_mean(b: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32),
+                    total: wp.array(dtype=wp.float64)):
+    """Make the PPE of a completely filled closed tank (no Dirichlet row, so
+    singular with the constant null space) consistent: sum_i b_i = 0."""
+    i = wp.tid()
+    if dirichlet[i] == 0 and total[1] > wp.float64(0.0):
+        b[i] = b[i] - total[0] / total[1]
+
+
+@wp.kernel
+def min_pressure_partial(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32), n_fluid: int,
+                         nchunks: int, partial: wp.array(dtype=wp.float64)):
+    """Lowest pressure of the fluid unknowns over a strided slice."""
+    k = wp.tid()
+    s = wp.float64(1.0e300)
+    i = k
+    while i < n_fluid:
+        if dirichlet[i] == 0:
+            s = wp.min(s, x[i])
+        i += nchunks
+    partial[k] = s
+
+
+@wp.kernel
+def pressure_reference(partial: wp.array(dtype=wp.float64), nchunks: int, value: float,
+                       out: wp.array(dtype=wp.float64)):
+    """Shift that puts the lowest fluid pressure at ``value`` (> 0)."""
+    s = wp.float64(1.0e300)
+    for k in range(nchunks):
+        s = wp.min(s, partial[k])
+    out[0] = wp.float64(value) - s
+
+
+@wp.kernel
+def pressure_shift(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32),
+                   shift: wp.array(dtype=wp.float64)):
+    """Fix the free constant of a full tank's pressure (see :func:`pressure_reference`)."""
+    i = wp.tid()
+    if dirichlet[i] == 0:
+        x[i] = x[i] + shift[0]
+
+
+@wp.kernel
+def clamp_pressure(p: wp.array(dtype=wp.float64), first: int):
+    """Particles from ``first`` on push, never pull: a negative pressure is set to zero.
+    Walls (first = n_fluid, the default): the PPE's answer where liquid drains away
+    from a wall, e.g. a falling surface along it, would suck fluid particles into the
+    wall. Liquid too (first = 0, ``liquid_suction = False``)."""
+    i = wp.tid() + first
+    if p[i] < wp.float64(0.0):
+        p[i] = wp.float64(0.0)

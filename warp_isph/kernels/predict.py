@@ -1,0 +1,163 @@
+"""The predictor and the correction of a projection step: positions and velocities.
+
+Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all layers); sums are in
+gather form: each thread writes only its own particle (:mod:`warp_isph.kernels.step`).
+"""
+
+import warp as wp
+
+from .sph import beyond_support, kernel_dwdr, kernel_grad, pair_density
+from .types import FrameMotion, body_force
+
+
+@wp.kernel
+def predict(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    rho: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    nu: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    eta2: float,
+    frame: wp.array(dtype=FrameMotion),
+    dt: wp.array(dtype=float),
+    plane_normal: wp.vec3,
+    theta: float,
+    side_damping: float,
+    wall_ustar: float,
+    x_star: wp.array(dtype=wp.vec3),
+    v_star: wp.array(dtype=wp.vec3),
+    acc_visc: wp.array(dtype=wp.vec3),
+):
+    """Eqs. (3)-(5): u* = u + (f + nu lap u) dt, r* = r + u* dt, viscous term (24).
+
+    Wall particles stay put; their predicted velocity is ``wall_ustar`` f dt
+    (f at the wall particle): with Neumann wall rows (``wall_ustar`` = 1) the
+    wall pressure takes the body force's normal part out of the liquid next
+    to the wall, so the liquid rows' velocity divergence must not count the
+    body force's push into the wall as a flux (it did: a 2 % density deficit
+    in the two layers next to the floor of still water). With the seed's
+    wall rows (0) walls have u* = 0 and that flux is what their source
+    turns into wall pressure.
+
+    In 2D the body force's component along ``plane_normal`` (the out-of-plane
+    axis) is dropped: a 2D section has no out-of-plane motion.
+
+    ``theta`` places the point where the pressure is computed: r* = r + theta u* dt.
+    theta = 1 is the seed's eq. (5); theta = 1/2 (a midpoint) makes the step
+    energy-neutral for a linear oscillator (with eq. (8)'s trapezoidal position
+    update the amplification factor per step has determinant 1 - (1 - theta) k dt^2
+    ... exactly 1 at theta = 1/2, 1 - k dt^2 / 2 at theta = 1: numerical damping)."""
+    i = wp.tid()
+    if i >= n_fluid:
+        x_star[i] = x[i]
+        fw = body_force(frame[0], x[i], wp.vec3(0.0, 0.0, 0.0))
+        fw = fw - wp.dot(fw, plane_normal) * plane_normal
+        v_star[i] = wall_ustar * fw * dt[0]
+        return
+    xi = x[i]
+    vi = v[i]
+    rho_i = rho[i]
+    a = wp.vec3(0.0, 0.0, 0.0)
+    if nu > 0.0:
+        for k in range(nbr_count[i]):
+            j = nbr_index[i, k]
+            rij = xi - x[j]
+            if beyond_support(rij, inv_h):
+                continue
+            r2 = wp.dot(rij, rij)
+            r = wp.sqrt(r2)
+            rho_j = pair_density(j, n_fluid, rho, rho_ref)
+            s = rho_i + rho_j
+            # eq. (24) with mu = rho nu; walls are no-slip (velocity 0 in the tank frame)
+            vj = wp.vec3(0.0, 0.0, 0.0)
+            if j < n_fluid:
+                vj = v[j]
+            coef = 4.0 * mass * nu * s * r * kernel_dwdr(r, inv_h, alpha, kind) / (s * s * (r2 + eta2))
+            a += coef * (vi - vj)
+    acc_visc[i] = a
+    # side_damping: the 2D section's front and back walls, a linear drag on the velocity
+    # relative to the tank (SolverConfig.side_wall_damping; 0 in 3D and by default)
+    f = body_force(frame[0], xi, vi) + a - side_damping * vi
+    f = f - wp.dot(f, plane_normal) * plane_normal
+    us = vi + f * dt[0]
+    v_star[i] = us
+    x_star[i] = xi + theta * us * dt[0]
+
+
+@wp.kernel
+def correct(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    x_star: wp.array(dtype=wp.vec3),
+    v_star: wp.array(dtype=wp.vec3),
+    rho_star: wp.array(dtype=float),
+    p_solve: wp.array(dtype=wp.float64),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    dt: wp.array(dtype=float),
+    box_lo: wp.vec3,
+    box_hi: wp.vec3,
+    box_axes: wp.vec3,
+    x_out: wp.array(dtype=wp.vec3),
+    v_out: wp.array(dtype=wp.vec3),
+    rho_out: wp.array(dtype=float),
+    p_out: wp.array(dtype=float),
+    wall_hits: wp.array(dtype=wp.int32),
+):
+    """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions;
+    the position update (8) is trapezoidal, r_n+1 = r_n + (u_n + u_n+1) dt / 2."""
+    i = wp.tid()
+    p_i = float(p_solve[i])
+    p_out[i] = p_i
+    rho_out[i] = rho_star[i]
+    if i >= n_fluid:
+        x_out[i] = x[i]
+        v_out[i] = wp.vec3(0.0, 0.0, 0.0)
+        return
+    xi = x_star[i]
+    rho_i = rho_star[i]
+    pi_term = p_i / (rho_i * rho_i)
+    a = wp.vec3(0.0, 0.0, 0.0)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        rij = xi - x_star[j]
+        if beyond_support(rij, inv_h):
+            continue
+        rho_j = pair_density(j, n_fluid, rho_star, rho_ref)
+        gw = kernel_grad(rij, inv_h, alpha, kind)
+        p_j = float(p_solve[j])
+        a -= mass * (pi_term + p_j / (rho_j * rho_j)) * gw
+    vn = v_star[i] + a * dt[0]
+    xn = x[i] + 0.5 * (v[i] + vn) * dt[0]
+    # Safeguard: a particle that crossed a wall surface of the (box) tank is put back on
+    # the liquid side and loses its velocity into the wall. Counted in wall_hits.
+    hit = int(0)
+    for c in range(3):
+        if box_axes[c] > 0.0:
+            if xn[c] < box_lo[c]:
+                xn[c] = box_lo[c]
+                if vn[c] < 0.0:
+                    vn[c] = 0.0
+                hit = 1
+            elif xn[c] > box_hi[c]:
+                xn[c] = box_hi[c]
+                if vn[c] > 0.0:
+                    vn[c] = 0.0
+                hit = 1
+    if hit != 0:
+        wp.atomic_add(wall_hits, 0, 1)
+    v_out[i] = vn
+    x_out[i] = xn

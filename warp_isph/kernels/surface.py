@@ -1,0 +1,146 @@
+"""The free-surface rows of a step: which particles carry p = 0, and their pressure.
+
+Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all layers); sums are in
+gather form: each thread writes only its own particle (:mod:`warp_isph.kernels.step`).
+"""
+
+import warp as wp
+
+from .sph import kernel_grad
+from .types import FrameMotion, body_force
+
+
+@wp.kernel
+def classify(
+    ratio: wp.array(dtype=float),
+    surface_measure: wp.array(dtype=float),
+    fluid_neighbours: wp.array(dtype=wp.int32),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    threshold: float,
+    density_threshold: float,
+    via_walls: int,
+    liquid: wp.array(dtype=float),
+    liquid_threshold: float,
+    min_fluid_neighbours: int,
+    dirichlet: wp.array(dtype=wp.int32),
+):
+    """Dirichlet (p = 0) rows: free-surface fluid and dry wall particles.
+
+    Fluid: ``surface_measure[i] < threshold`` (rho*/rho_rest, or div r / dim),
+    or the liquid fills less than ``liquid_threshold`` of the part of its
+    support the walls leave (``liquid``, from :func:`density`), or it has
+    fewer than ``min_fluid_neighbours`` fluid particles within the contact
+    radius (a splash): the criteria that count wall particles as liquid miss
+    a sheet or a splash against a wall, whose PPE block then has no Dirichlet
+    row (a particle thrown into the roof corner of SPHERIC-10 made the
+    matrix singular: the CG diverged at 2.52 s).
+    Wall: p = 0 where rho*/rho_rest < density_threshold (the liquid has left
+    part of its support, as at a free surface; flag 1). A wall particle
+    without liquid contact (``fluid_neighbours`` = 0: no fluid particle within
+    the density kernel's contact radius) is out of the problem (flag 4): it
+    takes no part in the PPE, unless ``via_walls`` = 1 (the seed's wall rows,
+    coupled to each other) and a wall neighbour has contact.
+    """
+    i = wp.tid()
+    if i < n_fluid:
+        flag = 0
+        if surface_measure[i] < threshold or liquid[i] < liquid_threshold:
+            flag = 1
+        if fluid_neighbours[i] < min_fluid_neighbours:
+            flag = 1
+        dirichlet[i] = wp.int32(flag)
+        return
+    if ratio[i] < density_threshold:
+        dirichlet[i] = wp.int32(1)
+        return
+    active = fluid_neighbours[i] > 0
+    if not active and via_walls != 0:
+        for k in range(nbr_count[i]):
+            j = nbr_index[i, k]
+            if j >= n_fluid and fluid_neighbours[j] > 0:
+                active = True
+    if active:
+        dirichlet[i] = wp.int32(0)
+    else:
+        dirichlet[i] = wp.int32(4)
+
+
+@wp.kernel
+def classify_near_surface(
+    ratio: wp.array(dtype=float),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    threshold: float,
+    dirichlet: wp.array(dtype=wp.int32),
+):
+    """Second free-surface layer: fluid with rho*/rho_rest < threshold next to a
+    free-surface particle. Its support is still cut by the surface, so its PPE
+    row would miss the pressure beyond it; it gets a Dirichlet value too (2)."""
+    i = wp.tid()
+    if i >= n_fluid or dirichlet[i] != 0 or ratio[i] >= threshold:
+        return
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        if j < n_fluid and dirichlet[j] == 1:
+            dirichlet[i] = wp.int32(2)
+            return
+
+
+@wp.kernel
+def surface_pressure(
+    x: wp.array(dtype=wp.vec3),
+    v: wp.array(dtype=wp.vec3),
+    dirichlet: wp.array(dtype=wp.int32),
+    n_fluid: int,
+    nbr_count: wp.array(dtype=wp.int32),
+    nbr_index: wp.array2d(dtype=wp.int32),
+    mass: float,
+    rho_ref: float,
+    inv_h: float,
+    alpha: float,
+    kind: int,
+    spacing: float,
+    r_top: float,
+    r_second: float,
+    frame: wp.array(dtype=FrameMotion),
+    liquid: wp.array(dtype=float),
+    p_dir: wp.array(dtype=float),
+):
+    """Dirichlet value of a free-surface particle: p = 0 on the surface itself.
+
+    The free surface lies half a spacing outside the top particle layer (where
+    the liquid's volume ends), not at the particle centres. Each near-surface
+    particle gets the pressure of its depth d below that surface,
+        p_i = rho_ref * d * max(0, -f . n),
+    f the body force (gravity and frame inertia), n = -c/|c| the outward
+    normal, c = sum_j V_j grad_i W_ij. The depth comes from the kernel
+    deficiency, interpolated between its values on a flat lattice surface:
+    r_top at d = spacing/2, r_second at d = 3 spacing/2. The deficiency is
+    that of the liquid alone within the part of the support the walls leave
+    (``liquid``, from :func:`density`), so a particle touching a wall at the
+    waterline does not count the wall above the surface as liquid.
+    This keeps pressures first-order right up to the surface and lets the
+    symmetric gradient (17) carry the surface layers' weight while conserving
+    momentum exactly. Dry wall particles get p = 0.
+    """
+    i = wp.tid()
+    if dirichlet[i] == 0 or i >= n_fluid:
+        p_dir[i] = 0.0
+        return
+    depth = spacing * wp.clamp(0.5 + (liquid[i] - r_top) / (r_second - r_top), 0.0, 2.0)
+    xi = x[i]
+    c = wp.vec3(0.0, 0.0, 0.0)
+    for k in range(nbr_count[i]):
+        j = nbr_index[i, k]
+        c += kernel_grad(xi - x[j], inv_h, alpha, kind)
+    c = c * (mass / rho_ref)
+    lc = wp.length(c)
+    val = float(0.0)
+    if lc > 1.0e-6 * inv_h:
+        n = -c / lc
+        f = body_force(frame[0], xi, v[i])
+        val = rho_ref * depth * wp.max(0.0, -wp.dot(f, n))
+    p_dir[i] = val
