@@ -108,6 +108,7 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 import numpy as np
 
 from warp_isph.errors import CaseError, SimulationError
+from warp_isph.kinematics import set_named_inputs
 from warp_isph.motion import DOFS, IN_PLANE, pose_to_sname, to_sname
 
 if TYPE_CHECKING:
@@ -371,17 +372,7 @@ class TankCoSimulation:
         """Set inputs by name (:data:`INPUT_NAMES`; in the chosen axes, SI). Inputs not named keep
         their values; all are held over the following steps. ValueError for an unknown name or a
         non-finite value (nothing is changed then)."""
-        new = self._inputs.copy()
-        for name, value in values.items():
-            try:
-                k = INPUT_NAMES.index(name)
-            except ValueError:
-                raise ValueError(f"{name!r} is not an input; inputs: {', '.join(INPUT_NAMES)}") from None
-            v = float(value)
-            if not math.isfinite(v):
-                raise ValueError(f"input {name} = {v} is not finite")
-            new[k] = v
-        self._inputs = new
+        self._inputs = set_named_inputs(self._inputs, values)
 
     def get_inputs(self) -> dict[str, float]:
         """The held inputs by name (:data:`INPUT_NAMES`; in the chosen axes, SI)."""

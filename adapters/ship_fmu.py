@@ -23,6 +23,7 @@ import numpy as np
 from warp_isph.adapters.fmi import (AXES, COG_NAMES, INPUT_NAMES, LOAD_NAMES, _load_units, osp_groups,
                                     variable_unit)
 from warp_isph.errors import CaseError, WarpISPHError
+from warp_isph.kinematics import set_named_inputs
 from warp_isph.motion import pose_to_sname, to_sname
 
 SHIP_MODEL_NAME = "WarpIsphShip"
@@ -85,15 +86,7 @@ class ShipCoSimulation:
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
         """Inputs by name (in the chosen axes); ValueError for an unknown name or a non-finite value."""
-        new = self._inputs.copy()
-        for name, value in values.items():
-            if name not in INPUT_NAMES:
-                raise ValueError(f"{name!r} is not an input; inputs: {', '.join(INPUT_NAMES)}")
-            v = float(value)
-            if not math.isfinite(v):
-                raise ValueError(f"input {name} = {v} is not finite")
-            new[INPUT_NAMES.index(name)] = v
-        self._inputs = new
+        self._inputs = set_named_inputs(self._inputs, values)
 
     def do_step(self, current_time: float, step_size: float) -> None:
         """Advance every tank from ``current_time`` by ``step_size`` [s], the inputs held."""

@@ -29,6 +29,23 @@ if TYPE_CHECKING:
 DOFS: tuple[str, ...] = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 """Degrees of freedom, in pose-vector order."""
 
+MOTION_INPUTS: tuple[str, ...] = DOFS + tuple(f"{d}_vel" for d in DOFS) + tuple(f"{d}_acc" for d in DOFS)
+"""The 18 motion inputs of the co-simulation interfaces: pose, its rates, its accelerations."""
+
+
+def set_named_inputs(current: np.ndarray, values) -> np.ndarray:
+    """A copy of ``current`` (the 18 :data:`MOTION_INPUTS` values) with ``values`` (name -> value)
+    set; ValueError, changing nothing, for an unknown name or a non-finite value."""
+    new = np.array(current, dtype=np.float64, copy=True)
+    for name, value in values.items():
+        if name not in MOTION_INPUTS:
+            raise ValueError(f"{name!r} is not an input; inputs: {', '.join(MOTION_INPUTS)}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise ValueError(f"input {name} = {v} is not finite")
+        new[MOTION_INPUTS.index(name)] = v
+    return new
+
 _SNAME_POSE = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 _SNAME_VEC = np.array([1.0, -1.0, -1.0])
 

@@ -39,7 +39,7 @@ from typing import Mapping
 import numpy as np
 
 from .errors import CaseError
-from .kinematics import DOFS
+from .kinematics import DOFS, set_named_inputs
 
 ROM_FORMAT = "warp_isph rom/1"
 INPUT_NAMES: tuple[str, ...] = DOFS + tuple(f"{d}_vel" for d in DOFS) + tuple(f"{d}_acc" for d in DOFS)
@@ -225,15 +225,7 @@ class TankROM:
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
         """Inputs by name (:data:`INPUT_NAMES`, in the chosen axes); ValueError for an unknown name or NaN."""
-        new = self._inputs.copy()
-        for name, value in values.items():
-            if name not in INPUT_NAMES:
-                raise ValueError(f"{name!r} is not an input; inputs: {', '.join(INPUT_NAMES)}")
-            v = float(value)
-            if not math.isfinite(v):
-                raise ValueError(f"input {name} = {v} is not finite")
-            new[INPUT_NAMES.index(name)] = v
-        self._inputs = new
+        self._inputs = set_named_inputs(self._inputs, values)
 
     def get_inputs(self) -> dict[str, float]:
         """The held inputs by name."""

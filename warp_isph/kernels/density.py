@@ -1,8 +1,5 @@
-"""The summation density, the position divergence and the density ratio of a step.
-
-Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all layers); sums are in
-gather form: each thread writes only its own particle (:mod:`warp_isph.kernels.step`).
-"""
+"""The summation density, the position divergence and the density ratio of a step
+(conventions: :mod:`warp_isph.kernels.step`)."""
 
 import warp as wp
 

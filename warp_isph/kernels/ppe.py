@@ -1,8 +1,5 @@
-"""The pressure Poisson equation of a step: its rows, right-hand side and the pressure's reference.
-
-Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all layers); sums are in
-gather form: each thread writes only its own particle (:mod:`warp_isph.kernels.step`).
-"""
+"""The pressure Poisson equation of a step: its rows, right-hand side and the pressure's reference
+(conventions: :mod:`warp_isph.kernels.step`)."""
 
 import warp as wp
 

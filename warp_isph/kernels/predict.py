@@ -1,8 +1,5 @@
-"""The predictor and the correction of a projection step: positions and velocities.
-
-Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all layers); sums are in
-gather form: each thread writes only its own particle (:mod:`warp_isph.kernels.step`).
-"""
+"""The predictor and the correction of a projection step: positions and velocities
+(conventions: :mod:`warp_isph.kernels.step`)."""
 
 import warp as wp
 

@@ -1,8 +1,5 @@
-"""The free-surface rows of a step: which particles carry p = 0, and their pressure.
-
-Particles [0, n_fluid) are fluid, [n_fluid, n) are wall particles (all layers); sums are in
-gather form: each thread writes only its own particle (:mod:`warp_isph.kernels.step`).
-"""
+"""The free-surface rows of a step: which particles carry p = 0, and their pressure
+(conventions: :mod:`warp_isph.kernels.step`)."""
 
 import warp as wp
 
