@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One-command GPU check of warp_isph for a lent CUDA machine (issue 6).
+# One-command GPU check of warp_isph on a CUDA machine.
 #
 #   bash benchmarks/gpu.sh [OUT_DIR]
 #

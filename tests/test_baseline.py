@@ -12,7 +12,7 @@ same relative residual 1e-6 and, on nearly identical data, take the same
 Krylov steps (same iteration counts, checked below), so their pressures
 differ by about the data perturbation amplified by the conditioning of the
 PPE; the worst case, kappa * (delta + tol) with kappa ~ (L / dx)^2 ~ 600 for
-this 25 x 13-particle tank, is ~1e-3 (the brief's figure). Measured: 1e-6 to
+this 25 x 13-particle tank, is ~1e-3. Measured: 1e-6 to
 2e-6 after 1 and 5 steps. The assertion uses 1e-4: 50x above what is
 measured, 10x below the worst-case bound, so it catches any real difference
 of the algorithm (a wrong Dirichlet row or source term moves the pressures by
