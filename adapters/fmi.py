@@ -96,12 +96,8 @@ with ``fmi2SetFMUstate`` (or the instance is reset).
 from __future__ import annotations
 
 import copy
-import io
-import json
 import logging
 import math
-import zipfile
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping, Sequence
 
@@ -128,36 +124,6 @@ AXES: tuple[str, ...] = ("z-up", "sname")
 MODEL_NAME = "WarpIsphTank"
 SLAVE_MODULE = "warp_isph_tank_fmu"
 CONFIG_NAME = "warp_isph_fmu.json"
-STATE_FORMAT = "warp_isph.fmi.state/1"
-
-# unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
-UNITS: dict[str, dict[str, int]] = {
-    "s": {"s": 1},
-    "m": {"m": 1},
-    "rad": {"rad": 1},
-    "m/s": {"m": 1, "s": -1},
-    "rad/s": {"rad": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "rad/s2": {"rad": 1, "s": -2},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "N.m": {"kg": 1, "m": 2, "s": -2},
-    "N/m": {"kg": 1, "s": -2},
-    "N.m/m": {"kg": 1, "m": 1, "s": -2},
-    "Pa": {"kg": 1, "m": -1, "s": -2},
-}
-
-
-def input_unit(name: str) -> str:
-    """Unit of an input variable (:data:`INPUT_NAMES`)."""
-    base = name.split("_")[0]
-    angular = base in ("roll", "pitch", "yaw")
-    suffix = {"vel": "/s", "acc": "/s2"}.get(name.split("_")[-1], "") if "_" in name else ""
-    return ("rad" if angular else "m") + suffix
-
-
-def _load_units(dim: int) -> tuple[str, str]:
-    return ("N", "N.m") if dim == 3 else ("N/m", "N.m/m")
-
 
 def output_names(wave_probes: Sequence[str], pressure_probes: Sequence[str]) -> tuple[str, ...]:
     """Output variable names for the given wave and pressure probe names."""
@@ -198,73 +164,6 @@ def _plain_case_data(data: dict) -> dict:
             return [strip(v) for v in node]
         return node
     return strip(copy.deepcopy(data))
-
-
-@dataclass(eq=False)
-class TankState:
-    """A full snapshot of a :class:`TankCoSimulation` (for rollback and serialization).
-
-    time: co-simulation time [s]; start_time: the time of ``setup``;
-    arrays / meta: :meth:`warp_isph.runner.Simulation.checkpoint_data` --
-    particles, the solver's carried-over buffers, clocks and the frame motion,
-    everything the next step depends on; inputs: the 18 held inputs in
-    :data:`INPUT_NAMES` order (as set, in the chosen axes); outputs: the
-    outputs at ``time``; failed: the reason of a failed step (None if none).
-    """
-
-    time: float
-    start_time: float
-    arrays: dict[str, np.ndarray]
-    meta: dict
-    inputs: np.ndarray
-    outputs: dict[str, float]
-    case_name: str
-    failed: str | None = None
-    extra: dict = field(default_factory=dict)
-
-    @property
-    def n_particles(self) -> int:
-        """Particle count (fluid and wall) of the snapshot."""
-        return int(self.meta["n"])
-
-
-def pack_state(state: TankState | None, extra: dict | None = None) -> bytes:
-    """Bytes of a :class:`TankState` (and a JSON-able ``extra``): an ``.npz`` archive with a
-    JSON header, no pickles. ``state`` may be None (only ``extra`` is kept)."""
-    header = {"format": STATE_FORMAT, "extra": extra or {}, "state": None}
-    arrays: dict[str, np.ndarray] = {}
-    if state is not None:
-        header["state"] = {
-            "time": state.time, "start_time": state.start_time, "meta": state.meta, "outputs": state.outputs,
-            "case_name": state.case_name, "failed": state.failed, "extra": state.extra,
-            "arrays": sorted(state.arrays),
-        }
-        arrays = {f"sim.{k}": v for k, v in state.arrays.items()}
-        arrays["inputs"] = np.asarray(state.inputs, dtype=np.float64)
-    arrays["header"] = np.frombuffer(json.dumps(header, allow_nan=True).encode("utf-8"), dtype=np.uint8)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return buf.getvalue()
-
-
-def unpack_state(data: bytes) -> tuple[TankState | None, dict]:
-    """Inverse of :func:`pack_state`: (state or None, extra). ValueError on foreign bytes."""
-    try:
-        with np.load(io.BytesIO(bytes(data)), allow_pickle=False) as npz:
-            header = json.loads(npz["header"].tobytes().decode("utf-8"))
-            if header.get("format") != STATE_FORMAT:
-                raise ValueError(f"not a warp_isph FMI state (format {header.get('format')!r})")
-            st = header["state"]
-            if st is None:
-                return None, header.get("extra", {})
-            arrays = {k: npz[f"sim.{k}"].copy() for k in st["arrays"]}
-            inputs = npz["inputs"].copy()
-    except (OSError, KeyError, zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read a warp_isph FMI state: {exc}") from None
-    state = TankState(time=st["time"], start_time=st["start_time"], arrays=arrays, meta=st["meta"], inputs=inputs,
-                      outputs=st["outputs"], case_name=st["case_name"], failed=st["failed"],
-                      extra=st.get("extra", {}))
-    return state, header.get("extra", {})
 
 
 class TankCoSimulation:
@@ -484,8 +383,10 @@ class TankCoSimulation:
         return self._pack_outputs(force, moment, loads.cog, self.sim.probes.evaluate(self.sim.state))
 
 
-# the FMU: its slave (fmu_slave) and its build (fmu_build), importable from here as before
-from warp_isph.adapters.fmu_build import (build_fmu, build_script_fmu, fix_model_description, osp_groups,  # noqa: E402,F401
+# the state's packing, the FMU's slave (fmu_slave) and its build (fmu_build), importable from here
+from warp_isph.adapters.fmi_state import STATE_FORMAT, TankState, pack_state, unpack_state  # noqa: E402,F401
+from warp_isph.adapters.fmu_build import (UNITS, _load_units, input_unit,  # noqa: E402,F401
+                                          build_fmu, build_script_fmu, fix_model_description, osp_groups,  # noqa: E402,F401
                                           variable_unit, write_osp_model_description)
 from warp_isph.adapters.fmu_slave import (_INPUT_DOC, _ForwardLogs, _output_doc, _quiet_warp, pin_globals,  # noqa: E402,F401
                                           slave_base)

@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Mapping, Sequence
 from xml.etree import ElementTree as ET
 
-from warp_isph.adapters.fmi import (CONFIG_NAME, COG_NAMES, INPUT_NAMES, MODEL_NAME, SLAVE_MODULE, UNITS,
-                                    _load_units, _plain_case_data, input_unit, output_names, prepare_case)
+from warp_isph.adapters.fmi import (CONFIG_NAME, COG_NAMES, INPUT_NAMES, MODEL_NAME, SLAVE_MODULE, _plain_case_data,
+                                    output_names, prepare_case)
 from warp_isph.adapters.fmu_slave import _SLAVE_SCRIPT
 from warp_isph.errors import CaseError
 
@@ -23,6 +23,34 @@ if TYPE_CHECKING:
     OspGroup = tuple[str, str, Sequence[str], str]     # (element, name, variables, unit)
 
 log = logging.getLogger("warp_isph.adapters.fmi")
+
+# unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes)
+UNITS: dict[str, dict[str, int]] = {
+    "s": {"s": 1},
+    "m": {"m": 1},
+    "rad": {"rad": 1},
+    "m/s": {"m": 1, "s": -1},
+    "rad/s": {"rad": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad/s2": {"rad": 1, "s": -2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.m/m": {"kg": 1, "m": 1, "s": -2},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
+}
+
+
+def input_unit(name: str) -> str:
+    """Unit of an input variable (:data:`INPUT_NAMES`)."""
+    base = name.split("_")[0]
+    angular = base in ("roll", "pitch", "yaw")
+    suffix = {"vel": "/s", "acc": "/s2"}.get(name.split("_")[-1], "") if "_" in name else ""
+    return ("rad" if angular else "m") + suffix
+
+
+def _load_units(dim: int) -> tuple[str, str]:
+    return ("N", "N.m") if dim == 3 else ("N/m", "N.m/m")
 
 
 def build_fmu(case: str | Path, output: str | Path = "tank.fmu", overrides: Sequence[str] = ()) -> Path:

@@ -19,11 +19,9 @@ run's on the same device.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import math
-import signal
 import sys
 import time as _time
 from pathlib import Path
@@ -33,12 +31,13 @@ import numpy as np
 import warp as wp
 
 from .case import Case
-from .motion import TableMotion
 from .errors import CaseError, SimulationError
 from .frames import RunInfo
 from .outputs import CsvWriter
 from .run_files import (CHECKPOINT_NAME, AppendCsvFile, RunLock, check_continuable, csv_checksum,  # noqa: F401
                         read_checkpoint, write_checkpoint, write_json)
+from .resume_inputs import file_sha, motion_table_arrays, stored_motion, warn_edited_case
+from .run_control import StopFlag, progress_line
 from .simulation import DT_FLOOR_FACTOR, START_AT_REST_SPEED, Simulation  # noqa: F401 (re-exported)
 
 if TYPE_CHECKING:
@@ -85,55 +84,6 @@ class _CsvOutputs(CsvWriter):
         return {name: csv_checksum(self.out_dir / name, sizes[name]) for name in _CSV_NAMES}
 
 
-# -- signals and progress ----------------------------------------------------------
-class _StopFlag:
-    """SIGINT / SIGTERM stop the run at the next step boundary; a second SIGINT stops at once."""
-
-    def __init__(self):
-        self.reason = None
-        self._old = {}
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:      # not the main thread: no signal handling
-                pass
-        return self
-
-    def _handler(self, signum, _frame):
-        if self.reason is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.reason = signal.Signals(signum).name
-
-    def __exit__(self, *exc):
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        return False
-
-    def __call__(self) -> bool:
-        return self.reason is not None
-
-
-def _progress(enabled: bool):
-    if not enabled:
-        return lambda *a, **k: None
-    last = [0.0]
-
-    def show(t, end, steps, done=False):
-        now = _time.monotonic()
-        if not done and now - last[0] < 0.25:
-            return
-        last[0] = now
-        frac = min(1.0, t / end) if end > 0 else 1.0
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f} %  t = {t:.4f} / {end:g} s  steps {steps}")
-        if done:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return show
-
-
 # -- the run loop ----------------------------------------------------------------------
 def _check_every(value) -> float | None:
     if value is None:
@@ -161,7 +111,7 @@ class _Run:
         units = {p.name: "m" for p in sim.probes.waves} | {p.name: "Pa" for p in sim.probes.pressures}
         r = resume or {}
         self.csv = _CsvOutputs(self.out_dir, names, units, r.get("csv"), r.get("csv_crc32"))
-        self.show = _progress(sys.stderr.isatty() if progress is None else progress)
+        self.show = progress_line(sys.stderr.isatty() if progress is None else progress)
         self.k = int(r.get("next_frame", 0))
         self.frames = int(r.get("frames", 0))
         self.wall_before = float(r.get("wall_time_s", 0.0))
@@ -173,7 +123,7 @@ class _Run:
         cols = history_columns(names)
         hist = r.get("history")
         self.history = {c: (list(map(float, hist[:, j])) if hist is not None else []) for j, c in enumerate(cols)}
-        self.case_file_sha = r.get("case_file_sha") if resume else _file_sha(self.case.source)
+        self.case_file_sha = r.get("case_file_sha") if resume else file_sha(self.case.source)
         self.wall0 = _time.perf_counter()
 
     def _frame_time(self, k: int) -> float:
@@ -187,7 +137,7 @@ class _Run:
     def checkpoint(self) -> None:
         arrays, meta = self.sim.checkpoint_data()
         sizes = self.csv.sizes()
-        arrays.update(_motion_table_arrays(self.sim.motion))
+        arrays.update(motion_table_arrays(self.sim.motion))
         cols = list(self.history)
         arrays["history"] = np.array([self.history[c] for c in cols], dtype=np.float64).T.reshape(-1, len(cols))
         meta.update({
@@ -234,10 +184,10 @@ class _Run:
 
     def run(self) -> dict:
         # the stop flag covers the clean-up too: a signal then cannot cut a file in half
-        with _StopFlag() as stop:
+        with StopFlag() as stop:
             return self._run(stop)
 
-    def _run(self, stop: _StopFlag) -> dict:
+    def _run(self, stop: StopFlag) -> dict:
         sim = self.sim
         status, reason, error = "completed", None, None
         opened = []
@@ -412,8 +362,8 @@ def _resume(out_dir: Path, device, writers, progress, checkpoint_every) -> dict:
                             "of an interrupted or failed run")
     case, arrays, meta = load_checkpoint_case(out_dir)
     every = _check_every(checkpoint_every) if checkpoint_every is not None else meta.get("checkpoint_every")
-    motion = _stored_motion(case, arrays, meta)
-    _warn_edited_case(case, meta)
+    motion = stored_motion(case, arrays, meta)
+    warn_edited_case(case, meta)
     sim = Simulation(case, device if device is not None else meta.get("device"), motion=motion)
     sim.restore(arrays, meta)
     resume = {k: meta.get(k) for k in ("next_frame", "frames", "csv", "csv_crc32", "checkpoint_every",
@@ -428,52 +378,3 @@ def _resume(out_dir: Path, device, writers, progress, checkpoint_every) -> dict:
     log.info("resuming %s at t = %.6g s (frame %d) with the case and motion stored in the checkpoint",
              case.name, sim.time, resume["next_frame"])
     return _Run(sim, out_dir, writers, progress, every, resume=resume).run()
-
-
-# -- what a resume takes from the checkpoint ----------------------------------------------
-_TABLE = "motion_table."
-
-
-def _motion_table_arrays(motion) -> dict[str, np.ndarray]:
-    """A motion table's samples, to keep in the checkpoint (a resume must not re-read the CSV)."""
-    if not isinstance(motion, TableMotion):
-        return {}
-    return {f"{_TABLE}time": motion.time, **{f"{_TABLE}{k}": v for k, v in motion.columns.items()}}
-
-
-def _stored_motion(case: Case, arrays: dict[str, np.ndarray], meta: dict):
-    """The motion the interrupted run used: a table from the checkpoint (warning when the CSV on disk
-    now differs or is gone), otherwise the case's own (None: no table)."""
-    if f"{_TABLE}time" not in arrays:
-        return None
-    table = case.data.get("motion") or {}
-    stored = TableMotion(arrays[f"{_TABLE}time"],
-                         {k[len(_TABLE):]: v for k, v in arrays.items() if k.startswith(_TABLE) and k != f"{_TABLE}time"},
-                         pivot=table.get("pivot", (0.0, 0.0, 0.0)), source="motion table stored in the checkpoint")
-    path = Path(case.base_dir) / str(table.get("file", ""))
-    try:
-        on_disk = TableMotion.from_csv(path)
-        same = (np.array_equal(on_disk.time, stored.time) and on_disk.columns.keys() == stored.columns.keys()
-                and all(np.array_equal(on_disk.columns[k], stored.columns[k]) for k in stored.columns))
-    except CaseError:
-        same = False
-    if not same:
-        log.warning("the motion table %s changed (or is gone) since the run started: the resume uses the table "
-                    "stored in the checkpoint", path)
-    return stored
-
-
-def _file_sha(source) -> str | None:
-    """SHA-256 of the case file ``source`` (None for a built-in case or a missing file)."""
-    path = Path(str(source))
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
-    except OSError:
-        return None
-
-
-def _warn_edited_case(case: Case, meta: dict) -> None:
-    before = meta.get("case_file_sha")
-    if before is not None and _file_sha(meta.get("case_source", "")) != before:
-        log.warning("%s was edited (or removed) since the run started: the resume uses the case stored in the "
-                    "checkpoint", meta.get("case_source"))

@@ -380,10 +380,8 @@ class SolverISPH:
         return Loads.from_totals(self.load_reduce.total.numpy())
 
     def readouts(self) -> dict[str, wp.array]:
-        """The buffers the last step leaves for reading (not carried into the next step's result):
-        density ratio and free-surface rows (outputs), the load totals, the CG's and the
-        safeguard's counters. A snapshot or checkpoint copies them so that read-outs and health
-        after a restore are those of the restored step."""
+        """The last step's read-out buffers (density ratio, free-surface rows, load totals, CG and
+        safeguard counters): snapshots and checkpoints copy them, so read-outs after a restore match."""
         return {"ratio": self.ratio, "dirichlet": self.dirichlet, "load_total": self.load_reduce.total,
                 "overflow": self.overflow, "cg_flags": self.cg.flags, "cg_sc": self.cg.sc,
                 "wall_hits": self.wall_hits}
