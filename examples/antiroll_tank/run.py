@@ -182,7 +182,10 @@ def amplitude(t: np.ndarray, x: np.ndarray, period: float, periods: float = 4.0)
     return 0.5 * float(np.max(x[sel]) - np.min(x[sel]))
 
 
-def plot(free: dict, frozen: dict, d: dict, path: Path) -> None:
+def plot(free: dict, frozen: dict, d: dict, path: Path, free_label: str = "liquid free (warp_isph tank FMU)",
+         roll_label: str = "roll [deg] (SNAME, starboard down +)", how: str = "libcosimpy co-simulation",
+         resonance: str = "the ship's roll resonance") -> None:
+    """Roll with the liquid free and frozen (top) and the tank and wave moments (bottom)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -190,10 +193,9 @@ def plot(free: dict, frozen: dict, d: dict, path: Path) -> None:
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     ax1.plot(frozen["time"], np.degrees(frozen["roll"]), color="0.45", lw=1.0, label="liquid frozen (rigid)")
-    ax1.plot(free["time"], np.degrees(free["roll"]), color="C0", lw=1.2, label="liquid free (warp_isph tank FMU)")
-    ax1.set_ylabel("roll [deg] (SNAME, starboard down +)")
-    ax1.set_title(f"Anti-roll tank at the ship's roll resonance (T = {d['wave_period']:.3f} s), "
-                  "libcosimpy co-simulation")
+    ax1.plot(free["time"], np.degrees(free["roll"]), color="C0", lw=1.2, label=free_label)
+    ax1.set_ylabel(roll_label)
+    ax1.set_title(f"Anti-roll tank at {resonance} (T = {d['wave_period']:.3f} s), {how}")
     ax1.legend(loc="upper left")
     ax1.grid(alpha=0.3)
     ax2.plot(free["time"], free["tank_K"] * d["tank_length"], color="C1", lw=1.0, label="tank roll moment on ship")

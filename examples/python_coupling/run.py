@@ -35,7 +35,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ANTIROLL = HERE.parent / "antiroll_tank"
 sys.path.insert(0, str(ANTIROLL))
-from run import amplitude, design  # noqa: E402  (the anti-roll example's ship design)
+from run import amplitude, design, plot  # noqa: E402  (the anti-roll example's ship design and figure)
 
 log = logging.getLogger("python_coupling")
 
@@ -114,31 +114,6 @@ def run_coupled(d: dict, t_end: float, h: float) -> dict:
             "steps": len(rows) - 1, "sph_steps": tank.sim.steps, "corrections": np.array(corrections)}
 
 
-def plot(free: dict, frozen: dict, d: dict, h: float, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
-    ax1.plot(frozen["time"], np.degrees(frozen["roll"]), color="0.45", lw=1.0, label="liquid frozen (rigid)")
-    ax1.plot(free["time"], np.degrees(free["roll"]), color="C0", lw=1.2, label="liquid free (warp_isph CoupledTank)")
-    ax1.set_ylabel("roll [deg] (z up, port up +)")
-    ax1.set_title(f"Anti-roll tank at the roll resonance (T = {d['wave_period']:.3f} s), "
-                  f"Python predictor-corrector, ship step {h * 1e3:.0f} ms")
-    ax1.legend(loc="upper left")
-    ax1.grid(alpha=0.3)
-    ax2.plot(free["time"], free["tank_K"] * d["tank_length"], color="C1", lw=1.0, label="tank roll moment on ship")
-    ax2.plot(free["time"], free["wave_moment"], color="C2", lw=1.0, label="wave roll moment")
-    ax2.set_xlabel("time [s]")
-    ax2.set_ylabel("moment [N m]")
-    ax2.legend(loc="upper left")
-    ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--t-end", type=float, default=20.0, help="simulated time [s] (default 20)")
@@ -176,7 +151,9 @@ def main(argv=None) -> int:
         args.results.mkdir(parents=True, exist_ok=True)
         (args.results / "python_coupling.json").write_text(json.dumps(result, indent=2))
         try:
-            plot(free, frozen, d, h, args.results / "python_coupling_roll.png")
+            plot(free, frozen, d, args.results / "python_coupling_roll.png",
+                 free_label="liquid free (warp_isph CoupledTank)", roll_label="roll [deg] (z up, port up +)",
+                 how=f"Python predictor-corrector, ship step {h * 1e3:.0f} ms", resonance="the roll resonance")
         except ImportError:
             log.warning("matplotlib is not installed: no figure (pip install matplotlib)")
         log.info("wrote %s", args.results)
