@@ -105,7 +105,7 @@ import numpy as np
 
 from warp_isph.errors import CaseError, SimulationError
 from warp_isph.kinematics import set_named_inputs
-from warp_isph.motion import DOFS, IN_PLANE, pose_to_sname, to_sname
+from warp_isph.motion import DOFS, IN_PLANE, in_plane, pose_to_sname, to_sname
 
 if TYPE_CHECKING:
     import warp as wp
@@ -349,15 +349,12 @@ class TankCoSimulation:
         if self.axes == "sname":
             u = np.stack([pose_to_sname(row) for row in u])     # its own inverse
         if self.dim == 2:
-            allowed = IN_PLANE[self.plane]
-            for k, d in enumerate(DOFS):
-                if d in allowed:
-                    continue
-                if warn and np.any(u[:, k] != 0.0) and d not in self._ignored_warned:
+            u, dropped = in_plane(u, self.plane)
+            for d in dropped:
+                if warn and d not in self._ignored_warned:
                     self._ignored_warned.add(d)
                     log.warning("a 2D %s tank cannot move in %s: that input is ignored (in-plane dof: %s)",
-                                self.plane, d, ", ".join(allowed))
-                u[:, k] = 0.0
+                                self.plane, d, ", ".join(IN_PLANE[self.plane]))
         return u[0], u[1], u[2]
 
     def _vec_out(self, v) -> np.ndarray:

@@ -39,9 +39,9 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from .errors import CaseError, SimulationError
-from .kinematics import DOFS, moment_about, quintic_hermite, vec6
+from .kinematics import moment_about, quintic_hermite, vec6
 from .model import Model
-from .motion import IN_PLANE, MotionSample, MotionSource
+from .motion import IN_PLANE, MotionSample, MotionSource, in_plane
 from .simulation import Simulation, Snapshot
 
 log = logging.getLogger(__name__)
@@ -184,10 +184,10 @@ class CoupledTank:
     def _motion(self, pose, vel, acc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         values = tuple(_motion6(v, name) for v, name in ((pose, "pose"), (vel, "vel"), (acc, "acc")))
         if self.model.dim == 2:
-            allowed = IN_PLANE[self.model.tank.plane]
-            bad = [d for k, d in enumerate(DOFS) if d not in allowed and any(v[k] != 0.0 for v in values)]
+            plane = self.model.tank.plane
+            bad = in_plane(np.stack(values), plane)[1]
             if bad:
-                raise ValueError(f"a 2D {self.model.tank.plane} tank moves in {', '.join(allowed)} only; "
+                raise ValueError(f"a 2D {plane} tank moves in {', '.join(IN_PLANE[plane])} only; "
                                  f"not in {', '.join(bad)}")
         return values
 

@@ -103,6 +103,19 @@ IN_PLANE = {"xz": ("surge", "heave", "pitch"), "yz": ("sway", "heave", "roll")}
 """The dof a 2D tank can move in, by plane."""
 
 
+def in_plane(values, plane: str) -> tuple[np.ndarray, list[str]]:
+    """``values`` (six dof, or rows of six) with the dof a 2D ``plane`` tank cannot move in set to 0,
+    and the names of those that were not 0."""
+    v = np.array(values, dtype=np.float64, copy=True)
+    dropped = []
+    for k, d in enumerate(DOFS):
+        if d not in IN_PLANE[plane]:
+            if np.any(v[..., k] != 0.0):
+                dropped.append(d)
+            v[..., k] = 0.0
+    return v, dropped
+
+
 @dataclass(frozen=True, eq=False)
 class MotionSample:
     """The tank's motion at one instant.

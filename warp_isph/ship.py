@@ -32,8 +32,7 @@ import numpy as np
 
 from .coupling import CoupledTank, StepLoads, TankLoads, TankSnapshot
 from .errors import CaseError
-from .kinematics import DOFS
-from .motion import IN_PLANE
+from .motion import in_plane
 
 SHIP_KEYS = ("name", "reference_point")
 TANK_KEYS = ("name", "case", "position", "orientation", "width", "set")
@@ -133,12 +132,7 @@ class Ship:
     def _per_tank(self, tank: CoupledTank, values):
         if values is None or tank.model.dim == 3:
             return values
-        v = np.asarray(values, dtype=np.float64).reshape(-1).copy()
-        allowed = IN_PLANE[tank.model.tank.plane]
-        for k, d in enumerate(DOFS):
-            if d not in allowed:
-                v[k] = 0.0
-        return v
+        return in_plane(np.asarray(values, dtype=np.float64).reshape(-1), tank.model.tank.plane)[0]
 
     def set_motion(self, pose=None, vel=None, acc=None) -> None:
         """The ship's motion now at its reference point (earth axes, :meth:`CoupledTank.set_motion`)."""
