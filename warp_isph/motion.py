@@ -65,10 +65,7 @@ Sources: :class:`SineMotion`, :class:`TableMotion` (CSV), :class:`StreamedMotion
 in and then held: the tilted-free-surface check). :func:`motion_from_config`
 reads a case file's ``[motion]`` table.
 
-Loads: the solver reports the force and moment of the liquid on the tank in
-tank axes about ``tank.reference_point``. :func:`loads_to_earth` turns them
-into earth axes (optionally about the pivot); :func:`to_sname` /
-:func:`loads_to_sname` / :func:`pose_to_sname` read any of these in SNAME axes.
+Loads in other points and axes: :mod:`warp_isph.kinematics` (re-exported here).
 
 2D tanks: an x-z tank can only take surge, heave and pitch; a y-z tank sway,
 heave and roll (:meth:`MotionSource.check_tank`).
