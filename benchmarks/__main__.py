@@ -435,7 +435,7 @@ def _result(code, spec, model, geom, per, iters, dts, mem, **kw) -> dict:
         "code": code, "dim": spec["dim"], "case": spec["case"], "size": spec["n"],
         "n_fluid": model.n_fluid, "n_wall": model.n_wall, "n": model.n, "spacing": geom["spacing"],
         "tank": list(geom["size"]), "steps": spec["steps"], "warmup": spec["warmup"], "ppe_tolerance": spec["tol"],
-        "ms": ms, "ms_min": ms_min, "total_ms_min": sum(ms_min.values()), "ms_per_step_samples": {c: [1e3 * x for x in v] for c, v in per.items()},
+        "ppe_density_tolerance": spec.get("density_tol", 0.0), "ms": ms, "ms_min": ms_min, "total_ms_min": sum(ms_min.values()), "ms_per_step_samples": {c: [1e3 * x for x in v] for c, v in per.items()},
         "step_ms": step_ms, "total_ms": total_ms,
         "cg_iterations": it, "cg_iterations_per_step": iters,
         "cg_ms_per_iteration": ms["cg"] / it if it else None,
@@ -739,6 +739,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="smoke run: sizes 1k,2k, 1 warm-up + 2 timed steps")
     p.add_argument("--device", default="cpu", help="Warp device of the solver (cpu, cuda, cuda:1)")
     p.add_argument("--tol", type=float, default=1e-6, help="numerics.ppe_tolerance of both codes (default 1e-6)")
+    p.add_argument("--density-tol", type=float, default=0.0,
+                   help="numerics.ppe_density_tolerance of both codes (default 0: the relative test alone; "
+                        "1e-5 is the solver's default stop)")
     p.add_argument("--no-baseline", action="store_true", help="do not run the numpy/scipy baseline")
     p.add_argument("--baseline-max-n", type=int, default=0,
                    help="skip the baseline above this many particles (fluid + wall; 0 = no limit)")
@@ -784,7 +787,8 @@ def main(argv=None) -> int:
         raise SystemExit("--dims: allowed values are 2 and 3")
     args.warmup = max(1, args.warmup)
     report = {"args": {"sizes": sizes, "cases": cases, "dims": dims, "steps": args.steps, "warmup": args.warmup,
-                       "device": args.device, "tol": args.tol, "baseline": not args.no_baseline,
+                       "device": args.device, "tol": args.tol, "density_tol": args.density_tol,
+                       "baseline": not args.no_baseline,
                        "threads": args.threads},
               "machine": machine_info(args.device), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
               "results": []}
@@ -795,7 +799,8 @@ def main(argv=None) -> int:
             for n in sizes:
                 rho_path = os.path.join(tmp, f"rho_rest_{dim}_{case}_{n}.npy")
                 spec = {"dim": dim, "case": case, "n": n, "steps": args.steps, "warmup": args.warmup,
-                        "tol": args.tol, "device": args.device, "rho_rest_path": rho_path,
+                        "tol": args.tol, "density_tol": args.density_tol, "device": args.device,
+                        "rho_rest_path": rho_path,
                         "cold": not args.no_cold}
                 todo = ["warp"] + ([] if args.no_baseline else ["baseline"])
                 for code in todo:

@@ -472,7 +472,7 @@ def test_neighbour_search_brute_force(case):
     count = wp.zeros(n, dtype=wp.int32, device=DEVICE)
     index = wp.zeros((n, width), dtype=wp.int32, device=DEVICE)
     over = wp.zeros(1, dtype=wp.int32, device=DEVICE)
-    wp.launch(KN.build_neighbour_list, dim=n, inputs=[grid.id, x, radius, width], outputs=[count, index, over],
+    wp.launch(KN.build_neighbour_list, dim=n, inputs=[0, 0, grid.id, x, radius, width], outputs=[count, index, over],
               device=DEVICE)
     c, idx = count.numpy(), index.numpy()
     assert int(over.numpy()[0]) == 0
@@ -486,7 +486,7 @@ def test_neighbour_search_brute_force(case):
     narrow = max(len(s) for s in sure) - 3
     index2 = wp.zeros((n, narrow), dtype=wp.int32, device=DEVICE)
     over.zero_()
-    wp.launch(KN.build_neighbour_list, dim=n, inputs=[grid.id, x, radius, narrow],
+    wp.launch(KN.build_neighbour_list, dim=n, inputs=[0, 0, grid.id, x, radius, narrow],
               outputs=[count, index2, over], device=DEVICE)
     assert max(len(s) for s in sure) <= int(over.numpy()[0]) <= most
     assert int(count.numpy().max()) == narrow
@@ -606,7 +606,7 @@ def test_wall_contact_needs_liquid_within_three_quarters_of_the_support():
     div = wp.zeros(n, dtype=float, device=DEVICE)
     contact = wp.zeros(n, dtype=wp.int32, device=DEVICE)
     liquid = wp.zeros(n, dtype=float, device=DEVICE)
-    wp.launch(KS.density, dim=n, inputs=[xa, va, nf, count, index, 0.1, 1000.0, 1.0 / h,
+    wp.launch(KS.density, dim=n, inputs=[0, xa, va, nf, count, index, 0.1, 1000.0, 1.0 / h,
                                          kernel_alpha("cubic", 2, h), kernel_id("cubic"), float(KS.WALL_CONTACT_Q)],
               outputs=[rho, div, contact, liquid], device=DEVICE)
     c = contact.numpy()

@@ -230,7 +230,7 @@ class ModelBuilder:
         count = wp.zeros(n, dtype=wp.int32, device=dev)
         index = wp.zeros((n, width), dtype=wp.int32, device=dev)
         over = wp.zeros(1, dtype=wp.int32, device=dev)
-        wp.launch(KN.build_neighbour_list, dim=n, inputs=[grid.id, x, radius, width],
+        wp.launch(KN.build_neighbour_list, dim=n, inputs=[0, 0, grid.id, x, radius, width],
                   outputs=[count, index, over], device=dev)
         if int(over.numpy()[0]):
             raise RuntimeError("wall rest density: the neighbour list overflowed")
@@ -240,7 +240,7 @@ class ModelBuilder:
         liquid = wp.zeros(n, dtype=float, device=dev)
         vel = wp.zeros(n, dtype=wp.vec3, device=dev)
         alpha = kernel_alpha(self.kernel, self.tank.dim, self.h)
-        wp.launch(KS.density, dim=n, inputs=[x, vel, 0, count, index, mass, 1.0, 1.0 / self.h, alpha,
+        wp.launch(KS.density, dim=n, inputs=[0, x, vel, 0, count, index, mass, 1.0, 1.0 / self.h, alpha,
                                              kernel_id(self.kernel), 2.0],
                   outputs=[rho, div, nfl, liquid], device=dev)
         return rho.numpy()[: len(walls)]

@@ -145,11 +145,16 @@ class SolverConfig:
         max_neighbours: width of the neighbour list (0 = from the lattice).
         reductions: chunks of the deterministic reductions (0 = 1 on the CPU,
             1024 on CUDA).
+        threads: CPU threads of the particle passes (1; 0 = every CPU the
+            process may use). The results are the same bit for bit for any
+            count (:mod:`warp_isph.threads`); the CG stays on one thread;
+            ignored on CUDA.
 
     Raises:
         CaseError: an unknown scheme or preconditioner, a tolerance, cfl or
             dt_max <= 0, a negative density tolerance or side-wall damping,
-            ppe_max_iterations < 1, or negative max_neighbours / reductions.
+            ppe_max_iterations < 1, or negative max_neighbours / reductions /
+            threads.
     """
 
     scheme: str | None = None
@@ -162,6 +167,7 @@ class SolverConfig:
     side_wall_damping: float = 0.0
     max_neighbours: int = 0
     reductions: int = 0
+    threads: int = 1
 
     def __post_init__(self) -> None:
         if self.scheme is not None:
@@ -180,6 +186,8 @@ class SolverConfig:
             raise CaseError("ppe_max_iterations must be >= 1")
         if self.max_neighbours < 0 or self.reductions < 0:
             raise CaseError("max_neighbours and reductions must be >= 0")
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 0:
+            raise CaseError(f"threads must be a whole number >= 0 (0 = every CPU; got {self.threads!r})")
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:

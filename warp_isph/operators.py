@@ -136,7 +136,7 @@ class SPHOperators:
             self.nbr_index = wp.zeros((self.n, self.max_neighbours), dtype=wp.int32, device=self.device)
             overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
             wp.launch(KN.build_neighbour_list, dim=self.n,
-                      inputs=[self.grid.id, self.x, self.radius, self.max_neighbours],
+                      inputs=[0, 0, self.grid.id, self.x, self.radius, self.max_neighbours],
                       outputs=[self.nbr_count, self.nbr_index, overflow], device=self.device)
             need = int(overflow.numpy()[0])
             if need <= self.max_neighbours:

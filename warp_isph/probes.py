@@ -83,7 +83,7 @@ class ProbeSet:
         (host sync); rebuilds the solver's hash grid on ``state.particle_x``."""
         s = self.solver
         m = s.model
-        s.grid.build(state.particle_x, 2.0 * m.h)
+        s.grid.build(state.particle_x, s.cell_size)
         out: dict[str, float] = {}
         if self.waves:
             wp.launch(KP.colour_samples, dim=(len(self.waves), self.n_samples),

@@ -34,6 +34,8 @@ from .linalg import JacobiPCG, Reducer
 from .model import Control, Model, State
 from .timestep import check_step, stable_dt, time_scale
 from .sph import kernel_alpha, kernel_id, kernel_values, lattice_neighbours, lattice_surface_ratios
+from .threads import RowLauncher, resolve_threads
+from .kernels.counters import FOLD_MAX, FOLD_SUM, fold_counters
 
 # free-surface criterion "divergence": div r below this times the dimension (Lee et al. 2008)
 DIVERGENCE_SURFACE_THRESHOLD = 0.75
@@ -75,9 +77,11 @@ class SolverISPH:
         check_fits(n, self.max_nbrs, dev, dx)
         nchunks = cfg.reductions or (1 if dev.is_cpu else 1024)
 
-        # neighbour grid: cells of the support radius 2h
+        # neighbour grid: cells of the support radius 2h (measured on the seed case at 1 mm: cells
+        # of the list's radius 2h + skin, or of half of it, build the list 10-20 % slower)
+        self.cell_size = 2.0 * h
         lengths = model.tank.lengths3() + 2.0 * (model.wall_layers + 1) * dx
-        dims = [max(1, min(256, int(math.ceil(L / (2.0 * h))))) for L in lengths]
+        dims = [max(1, min(256, int(math.ceil(L / self.cell_size)))) for L in lengths]
         if model.dim == 2:
             dims[1 if model.tank.plane == "xz" else 0] = 1
         self.grid_dims = dims
@@ -85,6 +89,7 @@ class SolverISPH:
         self.grid.reserve(n)
 
         z = lambda dtype, shape=n: wp.zeros(shape, dtype=dtype, device=dev)  # noqa: E731
+        self.rows = RowLauncher(dev, resolve_threads(cfg.threads))
         self.nbr_count = z(wp.int32)
         self.nbr_index = z(wp.int32, (n, self.max_nbrs))
         self.overflow = z(wp.int32, 1)
@@ -94,6 +99,8 @@ class SolverISPH:
         self.fluid_nbrs = z(wp.int32)
         self.surface_measure = z(float)
         self.ratio = z(float)
+        self.volume = z(float)      # m / rho* (fluid), m / rho_ref (walls) [m^3]
+        self.p_term = z(float)      # p / rho*^2 (walls: rho_ref) [m^5 / (kg s^2)]
         self.liquid = z(float)
         self.div_v = z(float)
         self.p_dir = z(float)
@@ -186,6 +193,7 @@ class SolverISPH:
             axes[1 if model.tank.plane == "xz" else 0] = 0.0
         self._box_lo, self._box_hi, self._box_axes = wp.vec3(*lo), wp.vec3(*hi), wp.vec3(*axes)
         self.wall_hits = z(wp.int32, 1)
+        self._count_slots = z(wp.int32, self.rows.threads)   # per-chunk counters (several threads)
         self.rho_rest = wp.array(model.rest_densities(), dtype=float, device=dev)
         self._layout = State(0, dev)
         self._layout.n, self._layout.n_fluid = model.n, model.n_fluid
@@ -204,10 +212,12 @@ class SolverISPH:
 
     def build_neighbours(self, x: wp.array) -> None:
         """Rebuild the hash grid and neighbour list for positions ``x`` ((n,) vec3 [m], tank frame)."""
-        self.grid.build(x, 2.0 * self.model.h)
-        wp.launch(KN.build_neighbour_list, dim=self.n,
-                  inputs=[self.grid.id, x, self.radius, self.max_nbrs],
-                  outputs=[self.nbr_count, self.nbr_index, self.overflow], device=self.device)
+        self.grid.build(x, self.cell_size)
+        slots = self._count_slots if self.rows.threads > 1 else self.overflow
+        k = self.rows.launch(KN.build_neighbour_list, self.n, [self.grid.id, x, self.radius, self.max_nbrs],
+                             [self.nbr_count, self.nbr_index, slots], slot=True)
+        if slots is not self.overflow:
+            wp.launch(fold_counters, dim=1, inputs=[slots, k, FOLD_MAX], outputs=[self.overflow], device=self.device)
 
     def check_step(self, state_in: State, state_out: State, control: Control, dt: float) -> None:
         """What :meth:`step` checks before it launches anything (:func:`warp_isph.timestep.check_step`)."""
@@ -249,12 +259,14 @@ class SolverISPH:
         m = self.model
         mass, inv_h, alpha, kind = self._common()
         coef = self.scheme.shifting * m.h * self._dt
-        wp.launch(KSH.shift_compute, dim=self.n,
-                  inputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho, m.n_fluid,
-                          self.nbr_count, self.nbr_index, self.dirichlet, mass, m.rho_ref, inv_h, alpha, kind,
+        wp.launch(KS.particle_volume, dim=self.n, inputs=[state_out.particle_rho, m.n_fluid, mass, m.rho_ref],
+                  outputs=[self.volume], device=self.device)
+        self.rows.launch(KSH.shift_compute, self.n, split=m.n_fluid,
+                  inputs=[state_out.particle_x, state_out.particle_v, self.volume, m.n_fluid,
+                          self.nbr_count, self.nbr_index, self.dirichlet, inv_h, alpha, kind,
                           self._w_dx, coef, 0.2 * m.spacing, self.plane_normal, self._box_lo, self._box_hi,
                           self._box_axes],
-                  outputs=[self.shift_dr, self.shift_v], device=self.device)
+                  outputs=[self.shift_dr, self.shift_v])
         wp.launch(KSH.shift_apply, dim=self.n, inputs=[self.shift_dr, self.shift_v, m.n_fluid],
                   outputs=[state_out.particle_x, state_out.particle_v], device=self.device)
 
@@ -270,30 +282,31 @@ class SolverISPH:
     def _predict(self, state_in: State, state_out: State, control: Control) -> None:
         m = self.model
         mass, inv_h, alpha, kind = self._common()
-        wp.launch(KS.predict, dim=self.n,
+        # without viscosity the predictor has no pair loop: too short to be worth a split
+        self.rows.launch(KS.predict, self.n, split=m.n_fluid if m.viscosity > 0.0 else 0,
                   inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, m.n_fluid,
                           self.nbr_count, self.nbr_index, mass, m.viscosity, m.rho_ref, inv_h, alpha, kind,
                           self.eta2, control.frame, self.dt, self.plane_normal, self.scheme.predictor_theta,
                           self.config.side_wall_damping, float(self._wall_neumann)],
-                  outputs=[self.x_star, state_out.particle_v_star, self.acc_visc], device=self.device)
+                  outputs=[self.x_star, state_out.particle_v_star, self.acc_visc])
 
     def _density(self, state_out: State, control: Control) -> None:
         """Density and velocity divergence at r*, then free-surface / dry-wall rows."""
         m, dev, n, nf = self.model, self.device, self.n, self.model.n_fluid
         mass, inv_h, alpha, kind = self._common()
         cnt, idx = self.nbr_count, self.nbr_index
-        wp.launch(KS.density, dim=n,
-                  inputs=[self.x_star, state_out.particle_v_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind,
+        self.rows.launch(KS.density, n,
+                         [self.x_star, state_out.particle_v_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind,
                           self._contact_q],
-                  outputs=[self.rho_star, self.div_v, self.fluid_nbrs, self.liquid], device=dev)
-        wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest],
-                  outputs=[self.ratio], device=dev)
+                         [self.rho_star, self.div_v, self.fluid_nbrs, self.liquid])
+        wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest], outputs=[self.ratio], device=dev)
+        wp.launch(KS.particle_volume, dim=n, inputs=[self.rho_star, nf, mass, m.rho_ref], outputs=[self.volume],
+                  device=dev)
         threshold = self._surface_threshold
         measure = self.ratio
         if self.scheme.free_surface == "divergence":
-            wp.launch(KS.div_position, dim=n,
-                      inputs=[self.x_star, self.rho_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind],
-                      outputs=[self.surface_measure], device=dev)
+            self.rows.launch(KS.div_position, n, [self.x_star, self.volume, cnt, idx, inv_h, alpha, kind],
+                             [self.surface_measure])
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
                   inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, threshold,
@@ -312,13 +325,12 @@ class SolverISPH:
     def _assemble(self, state_in: State, state_out: State, control: Control) -> None:
         m = self.model
         mass, inv_h, alpha, kind = self._common()
-        wp.launch(KS.assemble_ppe, dim=self.n,
+        self.rows.launch(KS.assemble_ppe, self.n,
                   inputs=[self.x_star, self.rho_star, m.n_fluid, self.nbr_count, self.nbr_index, self.dirichlet,
                           self.p_dir, state_in.particle_p, self.rho_rest, self.div_v, self._w_div, self._w_rho,
                           self._dt_rho, self._rho_near, mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt,
                           self._wall_neumann, control.frame],
-                  outputs=[self.diag, self.offd, self.ppe_count, self.ppe_col, self.cg.b, self.cg.x],
-                  device=self.device)
+                  outputs=[self.diag, self.offd, self.ppe_count, self.ppe_col, self.cg.b, self.cg.x])
 
     def ppe_matrix(self) -> tuple[wp.array, wp.array, wp.array, wp.array]:
         """The last step's PPE matrix (diag, offd, count, col): row i is diag[i] on the
@@ -351,22 +363,28 @@ class SolverISPH:
     def _correct(self, state_in: State, state_out: State) -> None:
         m = self.model
         mass, inv_h, alpha, kind = self._common()
-        wp.launch(KS.correct, dim=self.n,
+        wp.launch(KS.pressure_term, dim=self.n, inputs=[self.cg.x, self.rho_star, m.n_fluid, m.rho_ref],
+                  outputs=[self.p_term], device=self.device)
+        slots = self._count_slots if self.rows.threads > 1 else self.wall_hits
+        k = self.rows.launch(KS.correct, self.n, split=m.n_fluid, slot=True,
                   inputs=[state_in.particle_x, state_in.particle_v, self.x_star, state_out.particle_v_star,
                           self.rho_star,
-                          self.cg.x, m.n_fluid, self.nbr_count, self.nbr_index, mass, m.rho_ref, inv_h, alpha,
+                          self.cg.x, self.p_term, m.n_fluid, self.nbr_count, self.nbr_index, mass, m.rho_ref, inv_h, alpha,
                           kind, self.dt, self._box_lo, self._box_hi, self._box_axes],
                   outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
-                           state_out.particle_p, self.wall_hits], device=self.device)
+                           state_out.particle_p, slots])
+        if slots is not self.wall_hits:
+            wp.launch(fold_counters, dim=1, inputs=[slots, k, FOLD_SUM], outputs=[self.wall_hits], device=self.device)
 
     def _loads(self, state_in: State, state_out: State) -> None:
         m = self.model
         mass, inv_h, alpha, kind = self._common()
-        wp.launch(wall_loads, dim=self.n,
-                  inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.x_star,
+        # one launch: the pair loops are the wall rows', a small share of the particles
+        wp.launch(wall_loads, dim=self.n, device=self.device,
+                  inputs=[0, state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.x_star,
                           self.rho_star, state_out.particle_p, state_out.particle_x, m.n_fluid, self.nbr_count,
                           self.nbr_index, mass, m.viscosity, m.rho_ref, inv_h, alpha, kind, self.eta2, self.ref],
-                  outputs=[self.load_rows], device=self.device)
+                  outputs=[self.load_rows])
         self.load_reduce(self.load_rows, self.n)
 
     # -- host read-outs ---------------------------------------------------

@@ -3,12 +3,13 @@
 
 import warp as wp
 
-from .sph import beyond_support, kernel_grad, kernel_w, pair_density
+from .sph import beyond_support, kernel_grad_factor, kernel_w, kernel_w_grad_factor, pair_density
 from .types import WALL_CONTACT_Q
 
 
 @wp.kernel
 def density(
+    offset: int,
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     n_fluid: int,
@@ -36,7 +37,7 @@ def density(
     colour sums sum V W over the fluid (self included) and over the walls,
     V = m / rho_ref: 1 inside the liquid and next to a wall, the flat-lattice
     values at a free surface, small for a splash against a wall."""
-    i = wp.tid()
+    i = wp.tid() + offset
     xi = x[i]
     vi = v[i]
     w0 = mass * kernel_w(0.0, inv_h, alpha, kind)
@@ -49,12 +50,13 @@ def density(
         rij = xi - x[j]
         if beyond_support(rij, inv_h):
             continue
-        r = wp.length(rij)
-        w = kernel_w(r, inv_h, alpha, kind)
+        r2 = wp.dot(rij, rij)
+        w, f = kernel_w_grad_factor(r2, inv_h, alpha, kind)
         s += mass * w
-        d += wp.dot(v[j] - vi, kernel_grad(rij, inv_h, alpha, kind))
+        d += wp.dot(v[j] - vi, rij) * f
         if j < n_fluid:
-            if r * inv_h < contact_q:
+            # q as the kernels compute it (a contact at q = 2 - 1 ulp must also have a PPE weight)
+            if wp.sqrt(r2) * inv_h < contact_q:
                 nf += 1
         else:
             sw += mass * w
@@ -66,28 +68,26 @@ def density(
 
 @wp.kernel
 def div_position(
+    offset: int,
     x: wp.array(dtype=wp.vec3),
-    rho: wp.array(dtype=float),
-    n_fluid: int,
+    volume: wp.array(dtype=float),
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
-    mass: float,
-    rho_ref: float,
     inv_h: float,
     alpha: float,
     kind: int,
     out: wp.array(dtype=float),
 ):
-    """div r = -sum_j m_j/rho_j r_ij . grad_i W_ij (= dimension inside the liquid)."""
-    i = wp.tid()
+    """div r = -sum_j V_j r_ij . grad_i W_ij (= dimension inside the liquid); V from
+    :func:`particle_volume`."""
+    i = wp.tid() + offset
     xi = x[i]
     s = float(0.0)
     for k in range(nbr_count[i]):
         j = nbr_index[i, k]
         rij = xi - x[j]
-        if beyond_support(rij, inv_h):
-            continue
-        s -= mass / pair_density(j, n_fluid, rho, rho_ref) * wp.dot(rij, kernel_grad(rij, inv_h, alpha, kind))
+        r2 = wp.dot(rij, rij)
+        s -= volume[j] * r2 * kernel_grad_factor(r2, inv_h, alpha, kind)
     out[i] = s
 
 
@@ -95,6 +95,15 @@ def div_position(
 def density_ratio(rho: wp.array(dtype=float), rho_rest: wp.array(dtype=float), out: wp.array(dtype=float)):
     i = wp.tid()
     out[i] = rho[i] / rho_rest[i]
+
+
+@wp.kernel
+def particle_volume(rho: wp.array(dtype=float), n_fluid: int, mass: float, rho_ref: float,
+                    volume: wp.array(dtype=float)):
+    """The particle volume of the pair sums [m^3], V = m / rho (fluid) or m / rho_ref (walls:
+    they carry the rest density in every pairwise term)."""
+    i = wp.tid()
+    volume[i] = mass / pair_density(i, n_fluid, rho, rho_ref)
 
 
 @wp.kernel

@@ -13,7 +13,7 @@ columns 0-2 pressure force, 3-5 viscous force, 6-8 pressure moment,
 
 import warp as wp
 
-from .sph import kernel_dwdr, kernel_grad
+from .sph import kernel_grad, kernel_grad_factor
 
 LOAD_COLUMNS = 16
 
@@ -27,6 +27,7 @@ def put3(out: wp.array2d(dtype=wp.float64), i: int, c: int, a: wp.vec3):
 
 @wp.kernel
 def wall_loads(
+    offset: int,
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     rho: wp.array(dtype=float),
@@ -47,7 +48,7 @@ def wall_loads(
     ref: wp.vec3,
     out: wp.array2d(dtype=wp.float64),
 ):
-    i = wp.tid()
+    i = wp.tid() + offset
     zero = wp.vec3(0.0, 0.0, 0.0)
     if i < n_fluid:
         put3(out, i, 0, zero)
@@ -72,9 +73,8 @@ def wall_loads(
                 # viscous pair at the start-of-step positions, wall velocity 0
                 r0 = xi - x[j]
                 r2 = wp.dot(r0, r0)
-                r = wp.sqrt(r2)
                 s = rho[j] + rho_ref
-                coef = 4.0 * mass * nu * s * r * kernel_dwdr(r, inv_h, alpha, kind) / (s * s * (r2 + eta2))
+                coef = 4.0 * mass * nu * s * r2 * kernel_grad_factor(r2, inv_h, alpha, kind) / (s * s * (r2 + eta2))
                 # force on the fluid particle j is mass * coef * (v_j - 0); the wall gets minus that
                 fv -= mass * coef * v[j]
     arm = xi - ref

@@ -5,6 +5,8 @@ import warp as wp
 
 @wp.kernel
 def build_neighbour_list(
+    offset: int,
+    slot: int,
     grid: wp.uint64,
     x: wp.array(dtype=wp.vec3),
     radius: float,
@@ -13,8 +15,9 @@ def build_neighbour_list(
     nbr_index: wp.array2d(dtype=wp.int32),
     overflow: wp.array(dtype=wp.int32),
 ):
-    """List every j != i with |x_i - x_j| < radius (the grid returns a box of candidates)."""
-    i = wp.tid()
+    """List every j != i with |x_i - x_j| < radius (the grid returns a box of candidates); rows from
+    ``offset``; the most neighbours of an overflowing row goes to ``overflow[slot]``."""
+    i = wp.tid() + offset
     xi = x[i]
     r2max = radius * radius
     n = int(0)
@@ -28,6 +31,6 @@ def build_neighbour_list(
                     nbr_index[i, n] = j
                 n += 1
     if n > max_neighbours:
-        wp.atomic_max(overflow, 0, n)
+        wp.atomic_max(overflow, slot, n)
         n = max_neighbours
     nbr_count[i] = wp.int32(n)

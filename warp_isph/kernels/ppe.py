@@ -9,6 +9,7 @@ from .types import FrameMotion, body_force
 
 @wp.kernel
 def assemble_ppe(
+    offset: int,
     x: wp.array(dtype=wp.vec3),
     rho: wp.array(dtype=float),
     n_fluid: int,
@@ -78,7 +79,7 @@ def assemble_ppe(
     1.1 % without), along the floor against its horizontal gradient.
     Wall particles out of the problem (flag 4) are left out of every row.
     """
-    i = wp.tid()
+    i = wp.tid() + offset
     count = nbr_count[i]
     if dirichlet[i] != 0:
         diag[i] = wp.float64(1.0)
@@ -100,7 +101,8 @@ def assemble_ppe(
     bn = float(0.0)
     for k in range(count):
         j = nbr_index[i, k]
-        if dirichlet[j] == 4:
+        dj = dirichlet[j]
+        if dj == 4:
             continue
         if neumann and j >= n_fluid:
             continue
@@ -113,7 +115,7 @@ def assemble_ppe(
         d += wp.float64(w)
         if neumann:
             bn += w * wp.dot(body_force(frame[0], 0.5 * (xi + x[j]), wp.vec3(0.0, 0.0, 0.0)), rij)
-        if dirichlet[j] != 0:
+        if dj != 0:
             bd += w * p_dir[j]
             if j < n_fluid and w > 0.0:
                 near = rho_near_surface

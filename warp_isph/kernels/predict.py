@@ -3,12 +3,13 @@
 
 import warp as wp
 
-from .sph import beyond_support, kernel_dwdr, kernel_grad, pair_density
+from .sph import beyond_support, kernel_grad, kernel_grad_factor, pair_density
 from .types import FrameMotion, body_force
 
 
 @wp.kernel
 def predict(
+    offset: int,
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     rho: wp.array(dtype=float),
@@ -51,7 +52,7 @@ def predict(
     energy-neutral for a linear oscillator (with eq. (8)'s trapezoidal position
     update the amplification factor per step has determinant 1 - (1 - theta) k dt^2
     ... exactly 1 at theta = 1/2, 1 - k dt^2 / 2 at theta = 1: numerical damping)."""
-    i = wp.tid()
+    i = wp.tid() + offset
     if i >= n_fluid:
         x_star[i] = x[i]
         fw = body_force(frame[0], x[i], wp.vec3(0.0, 0.0, 0.0))
@@ -69,14 +70,13 @@ def predict(
             if beyond_support(rij, inv_h):
                 continue
             r2 = wp.dot(rij, rij)
-            r = wp.sqrt(r2)
             rho_j = pair_density(j, n_fluid, rho, rho_ref)
             s = rho_i + rho_j
             # eq. (24) with mu = rho nu; walls are no-slip (velocity 0 in the tank frame)
             vj = wp.vec3(0.0, 0.0, 0.0)
             if j < n_fluid:
                 vj = v[j]
-            coef = 4.0 * mass * nu * s * r * kernel_dwdr(r, inv_h, alpha, kind) / (s * s * (r2 + eta2))
+            coef = 4.0 * mass * nu * s * r2 * kernel_grad_factor(r2, inv_h, alpha, kind) / (s * s * (r2 + eta2))
             a += coef * (vi - vj)
     acc_visc[i] = a
     # side_damping: the 2D section's front and back walls, a linear drag on the velocity
@@ -89,13 +89,26 @@ def predict(
 
 
 @wp.kernel
+def pressure_term(p: wp.array(dtype=wp.float64), rho: wp.array(dtype=float), n_fluid: int, rho_ref: float,
+                  out: wp.array(dtype=float)):
+    """p / rho^2 of each particle, the pressure's term of the symmetric gradient (17) (walls:
+    rho_ref)."""
+    i = wp.tid()
+    rho_i = pair_density(i, n_fluid, rho, rho_ref)
+    out[i] = float(p[i]) / (rho_i * rho_i)
+
+
+@wp.kernel
 def correct(
+    offset: int,
+    slot: int,
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     x_star: wp.array(dtype=wp.vec3),
     v_star: wp.array(dtype=wp.vec3),
     rho_star: wp.array(dtype=float),
     p_solve: wp.array(dtype=wp.float64),
+    p_term: wp.array(dtype=float),
     n_fluid: int,
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
@@ -115,8 +128,9 @@ def correct(
     wall_hits: wp.array(dtype=wp.int32),
 ):
     """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions;
-    the position update (8) is trapezoidal, r_n+1 = r_n + (u_n + u_n+1) dt / 2."""
-    i = wp.tid()
+    the position update (8) is trapezoidal, r_n+1 = r_n + (u_n + u_n+1) dt / 2.
+    ``p_term``: p / rho^2 of every particle (:func:`pressure_term`)."""
+    i = wp.tid() + offset
     p_i = float(p_solve[i])
     p_out[i] = p_i
     rho_out[i] = rho_star[i]
@@ -125,18 +139,12 @@ def correct(
         v_out[i] = wp.vec3(0.0, 0.0, 0.0)
         return
     xi = x_star[i]
-    rho_i = rho_star[i]
-    pi_term = p_i / (rho_i * rho_i)
+    pi_term = p_term[i]
     a = wp.vec3(0.0, 0.0, 0.0)
     for k in range(nbr_count[i]):
         j = nbr_index[i, k]
         rij = xi - x_star[j]
-        if beyond_support(rij, inv_h):
-            continue
-        rho_j = pair_density(j, n_fluid, rho_star, rho_ref)
-        gw = kernel_grad(rij, inv_h, alpha, kind)
-        p_j = float(p_solve[j])
-        a -= mass * (pi_term + p_j / (rho_j * rho_j)) * gw
+        a -= mass * (pi_term + p_term[j]) * kernel_grad(rij, inv_h, alpha, kind)
     vn = v_star[i] + a * dt[0]
     xn = x[i] + 0.5 * (v[i] + vn) * dt[0]
     # Safeguard: a particle that crossed a wall surface of the (box) tank is put back on
@@ -155,6 +163,6 @@ def correct(
                     vn[c] = 0.0
                 hit = 1
     if hit != 0:
-        wp.atomic_add(wall_hits, 0, 1)
+        wp.atomic_add(wall_hits, slot, 1)
     v_out[i] = vn
     x_out[i] = xn

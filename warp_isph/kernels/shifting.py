@@ -18,20 +18,19 @@ outwards. A shift is at most ``max_shift`` and never leaves the tank box.
 
 import warp as wp
 
-from .sph import beyond_support, kernel_grad, kernel_w, pair_density
+from .sph import beyond_support, kernel_w_grad_factor
 
 
 @wp.kernel
 def shift_compute(
+    offset: int,
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
-    rho: wp.array(dtype=float),
+    volume: wp.array(dtype=float),
     n_fluid: int,
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
     dirichlet: wp.array(dtype=wp.int32),
-    mass: float,
-    rho_ref: float,
     inv_h: float,
     alpha: float,
     kind: int,
@@ -45,8 +44,9 @@ def shift_compute(
     dr_out: wp.array(dtype=wp.vec3),
     v_out: wp.array(dtype=wp.vec3),
 ):
-    """coef = A h dt [m s]; w_dx = W(dx); writes the shift and the carried velocity."""
-    i = wp.tid()
+    """coef = A h dt [m s]; w_dx = W(dx); volume: V_j = m / rho_j (m / rho_ref for walls);
+    writes the shift and the carried velocity."""
+    i = wp.tid() + offset
     vi = v[i]
     dr_out[i] = wp.vec3(0.0, 0.0, 0.0)
     v_out[i] = vi
@@ -55,8 +55,13 @@ def shift_compute(
     xi = x[i]
     gc = wp.vec3(0.0, 0.0, 0.0)
     gn = wp.vec3(0.0, 0.0, 0.0)
-    gu = wp.mat33(0.0)
+    # the velocity gradient sum_j V_j (u_j - u_i) (x) grad W_ij by rows (three vectors: cheaper
+    # than a mat33 sum in Warp's CPU code)
+    gu0 = wp.vec3(0.0, 0.0, 0.0)
+    gu1 = wp.vec3(0.0, 0.0, 0.0)
+    gu2 = wp.vec3(0.0, 0.0, 0.0)
     near = dirichlet[i] != 0
+    inv_wdx = 1.0 / w_dx
     for k in range(nbr_count[i]):
         j = nbr_index[i, k]
         if j < n_fluid and dirichlet[j] != 0:
@@ -64,14 +69,17 @@ def shift_compute(
         rij = xi - x[j]
         if beyond_support(rij, inv_h):
             continue
-        r = wp.length(rij)
-        gw = kernel_grad(rij, inv_h, alpha, kind)
-        vol = mass / pair_density(j, n_fluid, rho, rho_ref)
+        w, f = kernel_w_grad_factor(wp.dot(rij, rij), inv_h, alpha, kind)
+        gv = rij * (volume[j] * f)      # V_j grad W_ij
         if j < n_fluid:
-            gu += vol * wp.outer(v[j] - vi, gw)
-        wr = kernel_w(r, inv_h, alpha, kind) / w_dx
-        gc += vol * (1.0 + 0.2 * wr * wr * wr * wr) * gw
-        gn += vol * gw
+            du = v[j] - vi
+            gu0 += du[0] * gv
+            gu1 += du[1] * gv
+            gu2 += du[2] * gv
+        wr = w * inv_wdx
+        wr2 = wr * wr
+        gc += (1.0 + 0.2 * wr2 * wr2) * gv
+        gn += gv
     gc -= wp.dot(gc, plane_normal) * plane_normal
     dr = -coef * wp.length(vi) * gc
     if near:
@@ -89,7 +97,7 @@ def shift_compute(
             if xn[c] < box_lo[c] or xn[c] > box_hi[c]:
                 dr[c] = 0.0
     dr_out[i] = dr
-    v_out[i] = vi + gu @ dr
+    v_out[i] = vi + wp.vec3(wp.dot(gu0, dr), wp.dot(gu1, dr), wp.dot(gu2, dr))
 
 
 @wp.kernel

@@ -60,12 +60,46 @@ def beyond_support(rij: wp.vec3, inv_h: float) -> bool:
 
 
 @wp.func
+def kernel_grad_factor(r2: float, inv_h: float, alpha: float, kind: int) -> float:
+    """F = (dW/dr) / r (<= 0) at r^2 = ``r2``, so that grad_i W_ij = F r_ij; 0 beyond the support.
+
+    Written without the division by r (Wendland: F = -5 alpha q t^3 / (h r) = -5 alpha t^3 / h^2;
+    cubic, q < 1: alpha (-3 + 9/4 q) / h^2), so it is finite at r = 0, where the gradient is 0."""
+    r = wp.sqrt(r2)
+    q = r * inv_h
+    if q >= 2.0:
+        return 0.0
+    if kind == KERNEL_WENDLAND:
+        t = 1.0 - 0.5 * q
+        return -5.0 * alpha * inv_h * inv_h * (t * t * t)
+    if q < 1.0:
+        return alpha * inv_h * inv_h * (-3.0 + 2.25 * q)
+    t = 2.0 - q
+    return alpha * inv_h * (-0.75 * t * t) / r
+
+
+@wp.func
+def kernel_w_grad_factor(r2: float, inv_h: float, alpha: float, kind: int):
+    """(W, F) at r^2 = ``r2`` from one square root: the kernel value and
+    :func:`kernel_grad_factor`, for the passes that need both."""
+    r = wp.sqrt(r2)
+    q = r * inv_h
+    if q >= 2.0:
+        return 0.0, 0.0
+    if kind == KERNEL_WENDLAND:
+        t = 1.0 - 0.5 * q
+        t3 = t * t * t
+        return alpha * t3 * t * (2.0 * q + 1.0), -5.0 * alpha * inv_h * inv_h * t3
+    if q < 1.0:
+        return alpha * (1.0 - 1.5 * q * q + 0.75 * q * q * q), alpha * inv_h * inv_h * (-3.0 + 2.25 * q)
+    t = 2.0 - q
+    return alpha * 0.25 * t * t * t, alpha * inv_h * (-0.75 * t * t) / r
+
+
+@wp.func
 def kernel_grad(rij: wp.vec3, inv_h: float, alpha: float, kind: int) -> wp.vec3:
-    """grad_i W(r_i - r_j): points from j towards i times dW/dr (so towards j)."""
-    r = wp.length(rij)
-    if r < 1.0e-12:
-        return wp.vec3(0.0, 0.0, 0.0)
-    return rij * (kernel_dwdr(r, inv_h, alpha, kind) / r)
+    """grad_i W(r_i - r_j): points from j towards i times dW/dr (so towards j); 0 at r = 0."""
+    return rij * kernel_grad_factor(wp.dot(rij, rij), inv_h, alpha, kind)
 
 
 @wp.func
@@ -75,13 +109,11 @@ def laplacian_weight(rij: wp.vec3, rho_i: float, rho_j: float, m_j: float,
 
     (lap P)_i = sum_j m_j 8/(rho_i + rho_j)^2 P_ij (r_ij . grad_i W_ij) / (r_ij^2 + eta^2)
               = sum_j w_ij (P_j - P_i),
-    w_ij = -8 m_j r dW/dr / ((rho_i + rho_j)^2 (r^2 + eta^2)) >= 0.
+    w_ij = -8 m_j r^2 F / ((rho_i + rho_j)^2 (r^2 + eta^2)) >= 0, F = (dW/dr) / r.
     """
     r2 = wp.dot(rij, rij)
-    r = wp.sqrt(r2)
-    dwdr = kernel_dwdr(r, inv_h, alpha, kind)
     s = rho_i + rho_j
-    return -8.0 * m_j * r * dwdr / (s * s * (r2 + eta2))
+    return -8.0 * m_j * r2 * kernel_grad_factor(r2, inv_h, alpha, kind) / (s * s * (r2 + eta2))
 
 
 @wp.func

@@ -11,9 +11,9 @@ Sums are in gather form: each thread writes only its own particle.
 * :mod:`.ppe` -- the pressure Poisson equation's rows, right-hand side and reference.
 """
 
-from .density import density, density_ratio, div_position, set_scalar  # noqa: F401
+from .density import density, density_ratio, div_position, particle_volume, set_scalar  # noqa: F401
 from .ppe import (assemble_ppe, clamp_pressure, min_pressure_partial, pressure_reference,  # noqa: F401
                   pressure_shift, rhs_remove_mean, rhs_rows)
-from .predict import correct, predict  # noqa: F401
+from .predict import correct, predict, pressure_term  # noqa: F401
 from .surface import classify, classify_near_surface, surface_pressure  # noqa: F401
 from .types import WALL_CONTACT_Q  # noqa: F401
