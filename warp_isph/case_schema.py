@@ -95,6 +95,7 @@ _SOLVER_RANGES: dict[str, dict] = {
     "dt_max": dict(positive=True, unit="s"),
     "max_neighbours": dict(low=0, high=4096),
     "reductions": dict(low=0, high=65536),
+    "threads": dict(low=0, high=1024),
     "side_wall_damping": dict(low=0.0, high=100.0, unit="1/s"),
 }
 

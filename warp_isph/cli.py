@@ -46,6 +46,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="no DIR/animation.gif (written by default when matplotlib is installed)")
     r.add_argument("--overwrite", action="store_true",
                    help="start again in a folder that holds an unfinished run's checkpoint (it is deleted)")
+    r.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="CPU threads of the particle passes (numerics.threads; 0 = every CPU, the default)")
     r.add_argument("--no-progress", action="store_true")
     s = sub.add_parser("resume", help="continue an interrupted or failed run from DIR/checkpoint.npz",
                        parents=[common])
@@ -169,7 +171,8 @@ def _cmd_run(args) -> int:
     from .case import Case
     from .runner import _check_every, run_case
 
-    case = Case.load(args.case, args.overrides)
+    threads = [] if args.threads is None else [f"numerics.threads={args.threads}"]
+    case = Case.load(args.case, [*args.overrides, *threads])
     every = _check_every(args.checkpoint_every)
     out = Path(args.out) if args.out else Path("runs") / case.name
     device = _device(args.device)

@@ -145,10 +145,11 @@ class SolverConfig:
         max_neighbours: width of the neighbour list (0 = from the lattice).
         reductions: chunks of the deterministic reductions (0 = 1 on the CPU,
             1024 on CUDA).
-        threads: CPU threads of the particle passes (1; 0 = every CPU the
+        threads: CPU threads of the particle passes (0 = every CPU the
             process may use). The results are the same bit for bit for any
             count (:mod:`warp_isph.threads`); the CG stays on one thread;
-            ignored on CUDA.
+            ignored on CUDA. A sweep runs its points with 1 (one point per
+            worker and core).
 
     Raises:
         CaseError: an unknown scheme or preconditioner, a tolerance, cfl or
@@ -167,7 +168,7 @@ class SolverConfig:
     side_wall_damping: float = 0.0
     max_neighbours: int = 0
     reductions: int = 0
-    threads: int = 1
+    threads: int = 0
 
     def __post_init__(self) -> None:
         if self.scheme is not None:

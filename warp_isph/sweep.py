@@ -173,7 +173,8 @@ def run_point(case: str, overrides: Sequence[str], out_dir: str, device: str = "
         if prev.get("status") == "completed":
             return {**prev, "skipped": True}
     try:
-        c = Case.load(case, list(overrides))
+        # one thread per point: the sweep puts one point on each worker, one worker on each core
+        c = Case.load(case, ["numerics.threads=1", *overrides])
         every = max(c.data["numerics"]["end_time"] / CHECKPOINTS_PER_RUN, 1e-9)
         if (out / "checkpoint.npz").is_file():
             return resume_run(out, device, progress=False, checkpoint_every=every)
