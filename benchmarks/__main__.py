@@ -315,9 +315,10 @@ def solver_digest() -> str:
     import hashlib
 
     h = hashlib.sha1()
-    for rel in ("solver_isph.py", "linalg.py", "builder.py", "config.py", "kernels/step.py", "kernels/cg.py",
-                "kernels/neighbours.py", "kernels/loads.py", "kernels/sph.py", "kernels/reduce.py"):
-        f = ROOT / "warp_isph" / rel
+    pkg = ROOT / "warp_isph"
+    files = [pkg / rel for rel in ("solver_isph.py", "linalg.py", "builder.py", "config.py", "threads.py",
+                                   "timestep.py")] + sorted((pkg / "kernels").glob("*.py"))
+    for f in files:
         if f.exists():
             h.update(f.read_bytes())
     return h.hexdigest()[:12]
@@ -332,7 +333,8 @@ def run_warp(spec: dict) -> dict:
     dev = wp.get_device(spec["device"])
     t0 = time.perf_counter()
     model, geom = make_model(spec["case"], spec["dim"], spec["n"], dev)
-    cfg = SolverConfig(ppe_tolerance=spec["tol"], ppe_density_tolerance=spec.get("density_tol", 0.0))
+    cfg = SolverConfig(ppe_tolerance=spec["tol"], ppe_density_tolerance=spec.get("density_tol", 0.0),
+                       threads=int(spec.get("threads", 1)))
     solver = SolverISPH(model, cfg)
     sa, sb, control = model.state(), model.state(), model.control()
     wp.synchronize_device(dev)
@@ -376,7 +378,8 @@ def run_warp(spec: dict) -> dict:
     return _result("warp", spec, model, geom, per, iters, dts, mem, setup_s=setup_s, warmup_s=warmup_s,
                    _graph_ctx=graph_ctx,
                    launches=launches, cold=cold, device=str(dev),
-                   extra={"solver_digest": solver_digest(), "cg_failures": stats["failures"], "neighbour_overflow": stats["neighbour_overflow"],
+                   extra={"solver_digest": solver_digest(), "threads": solver.rows.threads,
+                          "cg_failures": stats["failures"], "neighbour_overflow": stats["neighbour_overflow"],
                           "max_neighbours": solver.max_nbrs, "grid_dims": list(solver.grid_dims),
                           "p_max": float(np.max(p)) if len(p) else 0.0})
 
@@ -747,7 +750,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="skip the baseline above this many particles (fluid + wall; 0 = no limit)")
     p.add_argument("--no-cold", action="store_true", help="skip the cold-start CG comparison")
     p.add_argument("--threads", type=int, default=1,
-                   help="OMP/OpenBLAS/MKL threads of each run (default 1: one core, as Warp's CPU kernels; 0 = leave)")
+                   help="threads of each run: warp_isph's numerics.threads and the baseline's OMP/OpenBLAS/MKL "
+                        "threads (default 1: one core each; 0 = every CPU / leave the libraries' own)")
     p.add_argument("--timeout", type=float, default=1800.0, help="seconds per run before it is skipped")
     p.add_argument("--json", default=None,
                    help="JSON output path (default benchmarks/results/bench.json; with --compare-seed: none)")
@@ -800,6 +804,7 @@ def main(argv=None) -> int:
                 rho_path = os.path.join(tmp, f"rho_rest_{dim}_{case}_{n}.npy")
                 spec = {"dim": dim, "case": case, "n": n, "steps": args.steps, "warmup": args.warmup,
                         "tol": args.tol, "density_tol": args.density_tol, "device": args.device,
+                        "threads": args.threads,
                         "rho_rest_path": rho_path,
                         "cold": not args.no_cold}
                 todo = ["warp"] + ([] if args.no_baseline else ["baseline"])

@@ -41,7 +41,8 @@ def _pair(tank=(0.1, 0.065), spacing=0.004, fill=0.05, length=None, viscosity=0.
           scheme="default"):
     model = (ModelBuilder(Tank(size=tank), spacing, viscosity=viscosity, scheme=scheme)
              .fill(fill, length=length).finalize("cpu"))
-    # the baseline implements the relative-residual test only: compare at ppe_density_tolerance = 0
+    # compared at the relative-residual test alone unless a config is given (the density stop
+    # ends the solves early, where the two codes' iterates still differ by more than REL_TOL)
     cfg = config or SolverConfig(ppe_density_tolerance=0.0)
     solver = SolverISPH(model, cfg)
     control = model.control()
@@ -83,6 +84,30 @@ def _check_step(solver, sa, bs, base, iterations=True):
     scale = np.max(np.abs(loads.force))
     np.testing.assert_allclose(loads.force, bl["force_pressure"] + bl["force_viscous"], rtol=0, atol=REL_TOL * scale)
     np.testing.assert_allclose(loads.cog, bl["cog"], rtol=0, atol=1e-5 * base.dx)
+
+
+def test_same_density_stop():
+    """At the solver's default stop (relative 1e-6 or density error 1e-5) the baseline stops
+    after the same CG iterations (its scipy CG gets the density bound as atol), fewer than at
+    the relative test alone, with the same free-surface rows and liquid pressures within 1 %."""
+    motion = {"accel": (2.0, 0.0, 0.0)}
+    kw = dict(tank=(0.2, 0.1), fill=0.06, length=0.06, motion=motion)
+    counts = {}
+    for tol in (1e-5, 0.0):
+        model, solver, control, base = _pair(config=SolverConfig(ppe_density_tolerance=tol), **kw)
+        counts[tol] = []
+        for k, sa, bs in _run(model, solver, control, base, 4):
+            its = solver.cg.stats()["last_iterations"]
+            counts[tol].append(its)
+            assert abs(its - base.last["cg_iterations"]) <= 1
+            dw, db = solver.dirichlet.numpy(), base.last["dirichlet"]
+            nf = model.n_fluid
+            np.testing.assert_array_equal(dw[:nf], db[:nf])
+            # a wall particle whose one liquid contact sits at q = 2 to float32 round-off may be in
+            # the problem for one code and out of it for the other
+            assert np.count_nonzero(dw[nf:] != db[nf:]) <= 2
+            assert _rel_l2(sa.particle_p.numpy()[:nf].astype(np.float64), bs["p"][:nf]) < 1e-2
+    assert sum(counts[1e-5]) < 0.8 * sum(counts[0.0])
 
 
 def test_same_pressures_after_one_and_five_steps():
