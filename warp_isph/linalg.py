@@ -55,7 +55,8 @@ class JacobiPCG:
       reference the native path is tested against; 3-4x slower per iteration).
 
     ``preconditioner``: ``"jacobi"`` (every path) or ``"sgs"``, symmetric
-    Gauss-Seidel (D + L) D^-1 (D + U) (native path only).
+    Gauss-Seidel (D + L) D^-1 (D + U) by Eisenstat's trick (native path only;
+    :mod:`warp_isph.kernels.cg_cpu`).
 
     Args: ``n`` unknowns; ``nchunks`` reduction chunks; ``tolerance``: relative
     residual ||r|| / ||b|| [-]; ``max_iterations`` (reaching it counts as a
@@ -162,10 +163,14 @@ class JacobiPCG:
         """Packed-row (CSR) scratch of the native path, allocated on its first solve."""
         if self._csr is None or self._csr[2].size < capacity:
             dev = self.device
+            # ptr, mid, ccol, cval; then SGS's D^1/2, D^-1/2 r~ and 1/D (float64 vectors)
             self._csr = (wp.zeros(self.n + 1, dtype=wp.int32, device=dev),
                          wp.zeros(self.n, dtype=wp.int32, device=dev),
                          wp.zeros(capacity, dtype=wp.int32, device=dev),
-                         wp.zeros(capacity, dtype=wp.float32, device=dev))
+                         wp.zeros(capacity, dtype=wp.float32, device=dev),
+                         wp.zeros(self.n, dtype=wp.float64, device=dev),
+                         wp.zeros(self.n, dtype=wp.float64, device=dev),
+                         wp.zeros(self.n, dtype=wp.float64, device=dev))
 
     # -- statistics (host reads) --------------------------------------------
     def stats(self) -> dict[str, float]:

@@ -20,8 +20,20 @@ rows run ~2x faster (measured: 42k rows x 36 entries of a 77 wide row,
 0.79 ms against 1.53 ms). With the Jacobi preconditioner (``precond`` 0) the
 entries keep their order, so the arithmetic is that of the fixed-width loop;
 the symmetric Gauss-Seidel one (``precond`` 1) packs each row's j < i
-entries before its j > i ones for the two triangular sweeps. The scalars
+entries before its j > i ones for the triangular sweeps. The scalars
 ``sc`` and ``flags`` are those of :mod:`warp_isph.kernels.cg`.
+
+Symmetric Gauss-Seidel, M = (D + L) D^-1 (D + U) = C C^T with C = (D + L) D^-1/2,
+runs as CG on the split system C^-1 A C^-T y = C^-1 b with Eisenstat's trick
+(Eisenstat 1981): writing A = (D + L) + (D + U) - D,
+
+    C^-1 A C^-T p = D^1/2 [t + (D + L)^-1 (D^1/2 p - D t)],  t = (D + U)^-1 D^1/2 p,
+
+one backward and one forward sweep per iteration (each over half the entries)
+instead of a product and two sweeps; x advances by alpha t. The stop tests use
+the residual of the original system, r = C r~ (a product with the lower half),
+so both preconditioners stop by the same rule; the iterates are those of the textbook
+SGS-preconditioned CG in exact arithmetic.
 """
 
 import warp as wp
@@ -46,6 +58,9 @@ int* RP = ptr.data;
 int* MID = mid.data;
 int* CC = ccol.data;
 float* CV = cval.data;
+double* DH = dh.data;
+double* SV = sv.data;
+double* DI = di.data;
 const bool sgs = precond == 1;
 
 // r0 = b - A x0, packing the rows (SGS: the j < i entries first, then j > i)
@@ -79,31 +94,6 @@ for (int i = 0; i < nn; ++i) {
 }
 RP[nn] = e0;
 
-// z = M^-1 r: Jacobi D^-1, or symmetric Gauss-Seidel (D + L) D^-1 (D + U); returns r.z
-#define WP_ISPH_PRECONDITION(RZ) { \
-    RZ = 0.0; \
-    if (sgs) { \
-        for (int i = 0; i < nn; ++i) { \
-            double t = R[i]; \
-            const int e = MID[i]; \
-            for (int k = RP[i]; k < e; ++k) t -= CV[k] * Z[CC[k]]; \
-            Z[i] = t / D[i]; \
-        } \
-        for (int i = nn - 1; i >= 0; --i) { \
-            double t = 0.0; \
-            const int e = RP[i + 1]; \
-            for (int k = MID[i]; k < e; ++k) t += CV[k] * Z[CC[k]]; \
-            Z[i] -= t / D[i]; \
-            RZ += R[i] * Z[i]; \
-        } \
-    } else { \
-        for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; RZ += R[i] * Z[i]; } \
-    } \
-}
-
-double rz;
-WP_ISPH_PRECONDITION(rz)
-for (int i = 0; i < nn; ++i) P[i] = Z[i];
 const double h = (double)dt.data[0];
 const double e = S[7] / (h * h);
 double bound = S[5] * bb;
@@ -113,40 +103,112 @@ S[6] = bound;
 const int maxit = F[2];
 int it = 0;
 bool done = (rr <= bound) || (rr == 0.0);
-while (!done) {
-    double pq = 0.0;
-    for (int i = 0; i < nn; ++i) {
-        double s = D[i] * P[i];
-        const int e = RP[i + 1];
-        for (int k = RP[i]; k < e; ++k) s += CV[k] * P[CC[k]];
-        Q[i] = s;
-        pq += P[i] * s;
+double rz = 0.0;
+if (!sgs) {
+    // Jacobi: z = D^-1 r
+    for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; rz += R[i] * Z[i]; }
+    for (int i = 0; i < nn; ++i) P[i] = Z[i];
+    while (!done) {
+        double pq = 0.0;
+        for (int i = 0; i < nn; ++i) {
+            double s = D[i] * P[i];
+            const int e = RP[i + 1];
+            for (int k = RP[i]; k < e; ++k) s += CV[k] * P[CC[k]];
+            Q[i] = s;
+            pq += P[i] * s;
+        }
+        double a = 0.0;
+        if (pq > 0.0) a = rz / pq;
+        rr = 0.0;
+        for (int i = 0; i < nn; ++i) {
+            X[i] += a * P[i];
+            const double ri = R[i] - a * Q[i];
+            R[i] = ri;
+            rr += ri * ri;
+        }
+        it += 1;
+        if (rr <= bound) {
+            done = true;
+        } else if (it >= maxit) {
+            done = true;
+            F[6] += 1;
+        } else {
+            double rz_new = 0.0;
+            for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; rz_new += R[i] * Z[i]; }
+            double beta = 0.0;
+            if (rz != 0.0) beta = rz_new / rz;
+            rz = rz_new;
+            for (int i = 0; i < nn; ++i) P[i] = Z[i] + beta * P[i];
+        }
     }
-    double a = 0.0;
-    if (pq > 0.0) a = rz / pq;
-    rr = 0.0;
-    for (int i = 0; i < nn; ++i) {
-        X[i] += a * P[i];
-        const double ri = R[i] - a * Q[i];
-        R[i] = ri;
-        rr += ri * ri;
+} else {
+    // SGS by Eisenstat's trick (module docstring): R holds r~ = C^-1 r during the iterations,
+    // Z the true residual after each, P the direction p~, Q the forward sweep's u
+    // the sweeps are sequential (each row waits for the rows before it): multiply by the
+    // inverses rather than divide
+    for (int i = 0; i < nn; ++i) { DH[i] = sqrt(D[i]); DI[i] = 1.0 / D[i]; }
+    for (int i = 0; i < nn; ++i) {          // r~0 = D^1/2 (D + L)^-1 r0
+        double t = R[i];
+        const int m = MID[i];
+        for (int k = RP[i]; k < m; ++k) t -= CV[k] * Z[CC[k]];
+        Z[i] = t / D[i];
     }
-    double rz_new;
-    it += 1;
-    if (rr <= bound) {
-        done = true;
-    } else if (it >= maxit) {
-        done = true;
-        F[6] += 1;
-    } else {
-        WP_ISPH_PRECONDITION(rz_new)
-        double beta = 0.0;
-        if (rz != 0.0) beta = rz_new / rz;
-        rz = rz_new;
-        for (int i = 0; i < nn; ++i) P[i] = Z[i] + beta * P[i];
+    for (int i = 0; i < nn; ++i) { P[i] = DH[i] * Z[i]; rz += P[i] * P[i]; }
+    if (!done) for (int i = 0; i < nn; ++i) R[i] = P[i];
+    while (!done) {
+        for (int i = nn - 1; i >= 0; --i) {      // t = (D + U)^-1 D^1/2 p~
+            // two partial sums: a row waits for the rows just before it, and a single sum's
+            // chain of additions would be its critical path
+            double t0 = DH[i] * P[i], t1 = 0.0;
+            const int e = RP[i + 1];
+            int k = MID[i];
+            for (; k + 1 < e; k += 2) { t0 -= CV[k] * Z[CC[k]]; t1 -= CV[k + 1] * Z[CC[k + 1]]; }
+            if (k < e) t0 -= CV[k] * Z[CC[k]];
+            Z[i] = (t0 + t1) * DI[i];
+        }
+        double pq = 0.0;
+        for (int i = 0; i < nn; ++i) {          // u = (D + L)^-1 (D^1/2 p~ - D t); q~ = D^1/2 (t + u)
+            double u0 = DH[i] * P[i] - D[i] * Z[i], u1 = 0.0;
+            const int m = MID[i];
+            int k = RP[i];
+            for (; k + 1 < m; k += 2) { u0 -= CV[k] * Q[CC[k]]; u1 -= CV[k + 1] * Q[CC[k + 1]]; }
+            if (k < m) u0 -= CV[k] * Q[CC[k]];
+            const double u = (u0 + u1) * DI[i];
+            Q[i] = u;
+            pq += P[i] * (DH[i] * (Z[i] + u));
+        }
+        double a = 0.0;
+        if (pq > 0.0) a = rz / pq;
+        double rz_new = 0.0;
+        rr = 0.0;
+        for (int i = 0; i < nn; ++i) {          // x += a t; r~ -= a q~; r = (D + L) D^-1/2 r~
+            X[i] += a * Z[i];
+            const double rt = R[i] - a * DH[i] * (Z[i] + Q[i]);
+            R[i] = rt;
+            rz_new += rt * rt;
+            const double si = rt * DH[i] * DI[i];
+            SV[i] = si;
+            double ri = D[i] * si;
+            const int m = MID[i];
+            for (int k = RP[i]; k < m; ++k) ri += CV[k] * SV[CC[k]];
+            Z[i] = ri;
+            rr += ri * ri;
+        }
+        it += 1;
+        if (rr <= bound) {
+            done = true;
+        } else if (it >= maxit) {
+            done = true;
+            F[6] += 1;
+        } else {
+            double beta = 0.0;
+            if (rz != 0.0) beta = rz_new / rz;
+            rz = rz_new;
+            for (int i = 0; i < nn; ++i) P[i] = R[i] + beta * P[i];
+        }
     }
+    if (it > 0) for (int i = 0; i < nn; ++i) R[i] = Z[i];     // leave the true residual in r
 }
-#undef WP_ISPH_PRECONDITION
 S[0] = rz; S[3] = rr; S[4] = bb;
 F[1] = it; F[0] = 1; F[3] = 0;
 F[4] += it;
@@ -175,6 +237,9 @@ def _pcg_native(
     mid: wp.array(dtype=wp.int32),
     ccol: wp.array(dtype=wp.int32),
     cval: wp.array(dtype=wp.float32),
+    dh: wp.array(dtype=wp.float64),
+    sv: wp.array(dtype=wp.float64),
+    di: wp.array(dtype=wp.float64),
     precond: int,
 ): ...
 
@@ -199,7 +264,10 @@ def cg_solve_native(
     mid: wp.array(dtype=wp.int32),
     ccol: wp.array(dtype=wp.int32),
     cval: wp.array(dtype=wp.float32),
+    dh: wp.array(dtype=wp.float64),
+    sv: wp.array(dtype=wp.float64),
+    di: wp.array(dtype=wp.float64),
     precond: int,
 ):
     """The whole PCG solve, one launch of one thread (CPU only); precond 0 Jacobi, 1 SGS."""
-    _pcg_native(diag, offd, count, col, b, n, dt, x, r, z, p, q, sc, flags, ptr, mid, ccol, cval, precond)
+    _pcg_native(diag, offd, count, col, b, n, dt, x, r, z, p, q, sc, flags, ptr, mid, ccol, cval, dh, sv, di, precond)
