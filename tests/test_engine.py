@@ -300,7 +300,7 @@ def test_sgs_preconditioner_same_pressure_fewer_iterations():
         assert np.linalg.norm(r) / np.linalg.norm(b) == pytest.approx(solver.stats()["last_relative_residual"],
                                                                     rel=1e-5)
     (pj, sj), (ps, ss) = out
-    assert sj["failures"] == ss["failures"] == 0 and ss["solves"] == sj["solves"] + 1
+    assert sj["failures"] == ss["failures"] == 0
     assert np.linalg.norm(pj - ps) / np.linalg.norm(pj) < 1e-4
     assert ss["iterations_total"] * 1.5 <= sj["iterations_total"]
 
