@@ -20,6 +20,7 @@ from .config import SolverConfig
 from .errors import CaseError, SimulationError
 from .frames import Frame, RunInfo
 from .kernels import health as _hk
+from .kernels.types import ROW_UNKNOWN
 from .kernels.cg import FAILURES as _CG_FAILURES
 from .loads import Loads
 from .model import Model
@@ -207,7 +208,7 @@ class Simulation(Snapshots):
             self._initial_loads = self.solver.loads()
             nf = self.model.n_fluid        # the solve's fields, for frame 0's outputs
             self._initial_fields = (self.state.particle_p.numpy()[:nf].copy(),
-                                    (self.solver.dirichlet.numpy()[:nf] != 0).astype(np.int32))
+                                    (self.solver.dirichlet.numpy()[:nf] != ROW_UNKNOWN).astype(np.int32))
             self.restore_snapshot(snap)
         return self._initial_loads
 
@@ -288,7 +289,7 @@ class Simulation(Snapshots):
     def sample_diagnostics(self) -> None:
         """Update max_density_error (interior fluid) and max_volume_change from the current state."""
         ratio = self.solver.ratio.numpy()[: self.model.n_fluid]
-        interior = self.solver.dirichlet.numpy()[: self.model.n_fluid] == 0
+        interior = self.solver.dirichlet.numpy()[: self.model.n_fluid] == ROW_UNKNOWN
         if self.steps and np.any(interior):
             self.max_density_error = max(self.max_density_error, float(np.max(np.abs(ratio[interior] - 1.0))))
         v = self.volume()
@@ -306,7 +307,7 @@ class Simulation(Snapshots):
             pressure, surface = self._initial_fields
         else:
             pressure = s.particle_p.numpy()[:nf].copy()
-            surface = (self.solver.dirichlet.numpy()[:nf] != 0).astype(np.int32)
+            surface = (self.solver.dirichlet.numpy()[:nf] != ROW_UNKNOWN).astype(np.int32)
         return Frame(index=index, time=self.time, positions=s.particle_x.numpy()[:nf].copy(),
                      velocities=s.particle_v.numpy()[:nf].copy(), pressure=pressure.copy(),
                      density=s.particle_rho.numpy()[:nf].copy(), free_surface=surface.copy(),

@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import beyond_support, laplacian_weight, pair_density
-from .types import FrameMotion, body_force
+from .types import ROW_OUT, ROW_UNKNOWN, FrameMotion, body_force
 
 
 @wp.kernel
@@ -81,7 +81,7 @@ def assemble_ppe(
     """
     i = wp.tid() + offset
     count = nbr_count[i]
-    if dirichlet[i] != 0:
+    if dirichlet[i] != ROW_UNKNOWN:
         diag[i] = wp.float64(1.0)
         rhs[i] = wp.float64(p_dir[i])
         x0[i] = wp.float64(p_dir[i])
@@ -102,7 +102,7 @@ def assemble_ppe(
     for k in range(count):
         j = nbr_index[i, k]
         dj = dirichlet[j]
-        if dj == 4:
+        if dj == ROW_OUT:
             continue
         if neumann and j >= n_fluid:
             continue
@@ -115,7 +115,7 @@ def assemble_ppe(
         d += wp.float64(w)
         if neumann:
             bn += w * wp.dot(body_force(frame[0], 0.5 * (xi + x[j]), wp.vec3(0.0, 0.0, 0.0)), rij)
-        if dj != 0:
+        if dj != ROW_UNKNOWN:
             bd += w * p_dir[j]
             if j < n_fluid and w > 0.0:
                 near = rho_near_surface
@@ -139,7 +139,7 @@ def assemble_ppe(
 @wp.kernel
 def rhs_rows(b: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.int32), out: wp.array2d(dtype=wp.float64)):
     i = wp.tid()
-    if dirichlet[i] == 0:
+    if dirichlet[i] == ROW_UNKNOWN:
         out[i, 0] = b[i]
         out[i, 1] = wp.float64(1.0)
     else:
@@ -153,7 +153,7 @@ def rhs_remove_mean(b: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.
     """Make the PPE of a completely filled closed tank (no Dirichlet row, so
     singular with the constant null space) consistent: sum_i b_i = 0."""
     i = wp.tid()
-    if dirichlet[i] == 0 and total[1] > wp.float64(0.0):
+    if dirichlet[i] == ROW_UNKNOWN and total[1] > wp.float64(0.0):
         b[i] = b[i] - total[0] / total[1]
 
 
@@ -165,7 +165,7 @@ def min_pressure_partial(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtyp
     s = wp.float64(1.0e300)
     i = k
     while i < n_fluid:
-        if dirichlet[i] == 0:
+        if dirichlet[i] == ROW_UNKNOWN:
             s = wp.min(s, x[i])
         i += nchunks
     partial[k] = s
@@ -186,7 +186,7 @@ def pressure_shift(x: wp.array(dtype=wp.float64), dirichlet: wp.array(dtype=wp.i
                    shift: wp.array(dtype=wp.float64)):
     """Fix the free constant of a full tank's pressure (see :func:`pressure_reference`)."""
     i = wp.tid()
-    if dirichlet[i] == 0:
+    if dirichlet[i] == ROW_UNKNOWN:
         x[i] = x[i] + shift[0]
 
 

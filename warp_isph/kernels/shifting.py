@@ -19,6 +19,7 @@ outwards. A shift is at most ``max_shift`` and never leaves the tank box.
 import warp as wp
 
 from .sph import beyond_support, kernel_w_grad_factor
+from .types import ROW_UNKNOWN
 
 
 @wp.kernel
@@ -60,11 +61,11 @@ def shift_compute(
     gu0 = wp.vec3(0.0, 0.0, 0.0)
     gu1 = wp.vec3(0.0, 0.0, 0.0)
     gu2 = wp.vec3(0.0, 0.0, 0.0)
-    near = dirichlet[i] != 0
+    near = dirichlet[i] != ROW_UNKNOWN
     inv_wdx = 1.0 / w_dx
     for k in range(nbr_count[i]):
         j = nbr_index[i, k]
-        if j < n_fluid and dirichlet[j] != 0:
+        if j < n_fluid and dirichlet[j] != ROW_UNKNOWN:
             near = True
         rij = xi - x[j]
         if beyond_support(rij, inv_h):

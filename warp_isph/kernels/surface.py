@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import kernel_grad
-from .types import FrameMotion, body_force
+from .types import ROW_NEAR_SURFACE, ROW_OUT, ROW_SURFACE, ROW_UNKNOWN, FrameMotion, body_force
 
 
 @wp.kernel
@@ -42,15 +42,15 @@ def classify(
     """
     i = wp.tid()
     if i < n_fluid:
-        flag = 0
+        flag = ROW_UNKNOWN
         if surface_measure[i] < threshold or liquid[i] < liquid_threshold:
-            flag = 1
+            flag = ROW_SURFACE
         if fluid_neighbours[i] < min_fluid_neighbours:
-            flag = 1
+            flag = ROW_SURFACE
         dirichlet[i] = wp.int32(flag)
         return
     if ratio[i] < density_threshold:
-        dirichlet[i] = wp.int32(1)
+        dirichlet[i] = wp.int32(ROW_SURFACE)
         return
     active = fluid_neighbours[i] > 0
     if not active and via_walls != 0:
@@ -59,9 +59,9 @@ def classify(
             if j >= n_fluid and fluid_neighbours[j] > 0:
                 active = True
     if active:
-        dirichlet[i] = wp.int32(0)
+        dirichlet[i] = wp.int32(ROW_UNKNOWN)
     else:
-        dirichlet[i] = wp.int32(4)
+        dirichlet[i] = wp.int32(ROW_OUT)
 
 
 @wp.kernel
@@ -77,12 +77,12 @@ def classify_near_surface(
     free-surface particle. Its support is still cut by the surface, so its PPE
     row would miss the pressure beyond it; it gets a Dirichlet value too (2)."""
     i = wp.tid()
-    if i >= n_fluid or dirichlet[i] != 0 or ratio[i] >= threshold:
+    if i >= n_fluid or dirichlet[i] != ROW_UNKNOWN or ratio[i] >= threshold:
         return
     for k in range(nbr_count[i]):
         j = nbr_index[i, k]
-        if j < n_fluid and dirichlet[j] == 1:
-            dirichlet[i] = wp.int32(2)
+        if j < n_fluid and dirichlet[j] == ROW_SURFACE:
+            dirichlet[i] = wp.int32(ROW_NEAR_SURFACE)
             return
 
 
@@ -124,7 +124,7 @@ def surface_pressure(
     momentum exactly. Dry wall particles get p = 0.
     """
     i = wp.tid()
-    if dirichlet[i] == 0 or i >= n_fluid:
+    if dirichlet[i] == ROW_UNKNOWN or i >= n_fluid:
         p_dir[i] = 0.0
         return
     depth = spacing * wp.clamp(0.5 + (liquid[i] - r_top) / (r_second - r_top), 0.0, 2.0)

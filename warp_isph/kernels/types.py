@@ -9,6 +9,12 @@ import warp as wp
 # to ~1e10 Pa (SPHERIC-10 at 6.95 s: one fluid particle at 1.999 h from a wall).
 WALL_CONTACT_Q = wp.constant(1.5)
 
+# The row type of a particle in the step's PPE (the solver's ``dirichlet`` array):
+ROW_UNKNOWN = wp.constant(0)        # a row of the PPE: its pressure is solved for
+ROW_SURFACE = wp.constant(1)        # free-surface fluid or a dry wall particle: p given (Dirichlet)
+ROW_NEAR_SURFACE = wp.constant(2)   # the fluid layer under the surface: p given (Dirichlet)
+ROW_OUT = wp.constant(4)            # a wall particle without liquid contact: in no row, p = 0
+
 
 @wp.struct
 class FrameMotion:
