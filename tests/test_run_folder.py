@@ -1,6 +1,7 @@
 """The run folder: one writer at a time, a refused resume changes nothing, a resume uses what the run used."""
 
 import filecmp
+import json
 import logging
 import os
 import signal
@@ -196,3 +197,34 @@ def test_sigterm_during_start_up_is_an_interrupt_not_a_kill(tmp_path, capsys, mo
                    "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 130 and err.strip().endswith("interrupted") and "Traceback" not in err
+
+
+def test_a_full_disk_fails_the_run_with_a_message_and_keeps_the_last_checkpoint(tmp_path, capsys, monkeypatch):
+    """The second checkpoint hits a full disk (ENOSPC): exit 1 with one line naming the cause and
+    the last checkpoint, summary.json 'failed' with that reason, the first checkpoint intact, and
+    a resume from it completes the run with the same loads as one run without the fault."""
+    import errno
+
+    import warp_isph.runner as runner
+
+    real, calls = runner.write_checkpoint, []
+
+    def full_after_one(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(*a, **k)
+
+    monkeypatch.setattr(runner, "write_checkpoint", full_after_one)
+    argv = ["run", "cosine-sloshing", *sum((["--set", s] for s in SHORT), []), "--no-progress", "--no-movie",
+            "--threads", "1", "--checkpoint-every", "0.02"]
+    rc = cli.main([*argv, "--out", str(tmp_path / "a")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "No space left on device" in err and "last checkpoint at t = 0.02" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["status"] == "failed" and "No space left on device" in summary["reason"]
+    monkeypatch.setattr(runner, "write_checkpoint", real)
+    assert cli.main(["resume", str(tmp_path / "a"), "--no-progress"]) == 0
+    assert cli.main([*argv, "--out", str(tmp_path / "b")]) == 0
+    assert (tmp_path / "a" / "loads.csv").read_bytes() == (tmp_path / "b" / "loads.csv").read_bytes()

@@ -11,3 +11,7 @@ class CaseError(WarpISPHError, ValueError):
 
 class SimulationError(WarpISPHError, RuntimeError):
     """A run could not go on (blow-up, divergence, lost particles; CLI exit code 1)."""
+
+
+class OutputError(WarpISPHError, OSError):
+    """A run's files could not be written (a full disk, a lost folder; CLI exit code 1)."""

@@ -31,7 +31,7 @@ import numpy as np
 import warp as wp
 
 from .case import Case
-from .errors import CaseError, SimulationError
+from .errors import CaseError, OutputError, SimulationError
 from .frames import RunInfo
 from .outputs import CsvWriter
 from .run_files import (CHECKPOINT_NAME, AppendCsvFile, RunLock, check_continuable, csv_checksum,  # noqa: F401
@@ -220,6 +220,10 @@ class _Run:
             log.info("run failed: %s", exc)
         except KeyboardInterrupt as exc:
             status, reason, error = "interrupted", "interrupted twice: stopped at once, no new checkpoint", exc
+        except OSError as exc:          # a full disk, a folder gone: the files written so far stand
+            status = "failed"
+            reason = f"could not write the run's files in {self.out_dir}: {exc.strerror or exc}"
+            error = OutputError(reason)
         except Exception as exc:  # noqa: BLE001 - recorded, then raised again
             status, reason, error = "failed", f"internal error: {type(exc).__name__}: {exc}", exc
         finally:
@@ -231,6 +235,8 @@ class _Run:
             self.show(sim.time, self.end, sim.steps, done=True)
         if self.last_ckpt is not None and (status == "failed" or error is not None):
             reason += f" (last checkpoint at t = {self.last_ckpt:.6g} s)"
+            if isinstance(error, OutputError):
+                error = OutputError(reason)
         summary = self.summary(status, reason)
         if status == "completed":
             from .analysis import free_sloshing_fit
@@ -238,7 +244,11 @@ class _Run:
             fit = free_sloshing_fit(self.case.data, self.history)
             if fit is not None:
                 summary["sloshing_fit"] = {k: v for k, v in fit.items() if k != "fit"}
-        write_json(self.out_dir / "summary.json", summary)
+        try:
+            write_json(self.out_dir / "summary.json", summary)
+        except OSError as exc:
+            raise OutputError(f"the run {status} ({reason or 'no error'}), but its summary.json could not be "
+                              f"written in {self.out_dir}: {exc.strerror or exc}") from None
         if error is None and self.case.data["output"]["report"] and self.frames > 1:
             try:
                 from .report import write_report
