@@ -45,7 +45,7 @@ from scipy.spatial import cKDTree
 
 from warp_isph.config import FORCE_DT_FACTOR, NEIGHBOUR_SKIN, VISCOUS_DT_FACTOR, relaxation_step, scheme
 from warp_isph.kernels.step import WALL_CONTACT_Q
-from warp_isph.solver_isph import DIVERGENCE_SURFACE_THRESHOLD
+from warp_isph.free_surface import DIVERGENCE_SURFACE_THRESHOLD
 from warp_isph.sph import lattice_neighbours
 
 PHASES = ("neighbours", "predictor", "density", "ppe_assembly", "cg", "correction", "loads", "shifting")

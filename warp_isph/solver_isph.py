@@ -24,6 +24,7 @@ import warp as wp
 
 from .config import NEIGHBOUR_SKIN, SolverConfig, relaxation_step, scheme
 from .errors import CaseError
+from .free_surface import surface_thresholds
 from .memory import check_fits
 from .kernels import neighbours as KN
 from .kernels import shifting as KSH
@@ -33,12 +34,10 @@ from .loads import Loads
 from .linalg import JacobiPCG, Reducer
 from .model import Control, Model, State
 from .timestep import check_step, stable_dt, time_scale
-from .sph import kernel_alpha, kernel_id, kernel_values, lattice_neighbours, lattice_surface_ratios
+from .sph import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
 from .threads import RowLauncher, resolve_threads
-from .kernels.counters import FOLD_MAX, FOLD_SUM, fold_counters
+from .kernels.counters import FOLD_MAX
 
-# free-surface criterion "divergence": div r below this times the dimension (Lee et al. 2008)
-DIVERGENCE_SURFACE_THRESHOLD = 0.75
 
 log = logging.getLogger(__name__)
 
@@ -147,31 +146,10 @@ class SolverISPH:
         # full tank: the lowest fluid pressure [Pa], the head of the roof's wall layers over
         # the top particle of the upright tank (its outermost roof layer then reads ~0)
         self.full_tank_pressure = model.rho_ref * model.gravity * (model.wall_layers + 0.5) * dx
-        # the flat-lattice value halfway between the top and the second layer
-        halfway = 0.5 * (self._r_top + self._r_second)
-        if sch.free_surface == "divergence":
-            # div r, and the liquid fraction of the support the walls leave (a splash on a wall)
-            self._surface_threshold = DIVERGENCE_SURFACE_THRESHOLD * model.dim
-            self._liquid_threshold = halfway
-            # a splash: fewer fluid neighbours in the support than 1/16 of a full lattice's (3 in 2D,
-            # 16 in 3D at h = 2 l0; a liquid-filled corner of the tank has 1/4 or 1/8 of them)
-            self._min_fluid_nbrs = lattice_neighbours(model.dim, self._contact_q * h, dx) // 16
-        else:
-            self._surface_threshold = halfway
-            self._liquid_threshold = -1.0
-            self._min_fluid_nbrs = 0
-        self._second_threshold = 0.5 * (self._r_second + 1.0)
-        self._wall_threshold = sch.wall_threshold
-        if self.full_tank:
-            # A completely filled closed tank has no free surface and no Dirichlet row: its PPE
-            # is singular (constant null space). The right-hand side is made consistent
-            # (zero mean) and the free constant fixed after the solve: min over the fluid of
-            # p = full_tank_pressure, a positive head that keeps the pressure positive everywhere.
-            self._surface_threshold = -1.0
-            self._liquid_threshold = -1.0
-            self._min_fluid_nbrs = 0
-            self._second_threshold = 0.0
-            self._wall_threshold = -1.0
+        # a full tank's PPE has no Dirichlet row: singular (constant null space), made consistent
+        # (zero-mean right-hand side) and its free constant fixed after the solve (_solve)
+        self.surface = surface_thresholds(sch, model.dim, h, dx, self._r_top, self._r_second, self._contact_q,
+                                          self.full_tank)
         self._rhs_rows = z(wp.float64, (n, 2))
         self._rhs_reduce = Reducer(2, nchunks, dev)
         self._shift = z(wp.float64, 1)
@@ -193,7 +171,6 @@ class SolverISPH:
             axes[1 if model.tank.plane == "xz" else 0] = 0.0
         self._box_lo, self._box_hi, self._box_axes = wp.vec3(*lo), wp.vec3(*hi), wp.vec3(*axes)
         self.wall_hits = z(wp.int32, 1)
-        self._count_slots = z(wp.int32, self.rows.threads)   # per-chunk counters (several threads)
         self.rho_rest = wp.array(model.rest_densities(), dtype=float, device=dev)
         self._layout = State(0, dev)
         self._layout.n, self._layout.n_fluid = model.n, model.n_fluid
@@ -213,11 +190,8 @@ class SolverISPH:
     def build_neighbours(self, x: wp.array) -> None:
         """Rebuild the hash grid and neighbour list for positions ``x`` ((n,) vec3 [m], tank frame)."""
         self.grid.build(x, self.cell_size)
-        slots = self._count_slots if self.rows.threads > 1 else self.overflow
-        k = self.rows.launch(KN.build_neighbour_list, self.n, [self.grid.id, x, self.radius, self.max_nbrs],
-                             [self.nbr_count, self.nbr_index, slots], slot=True)
-        if slots is not self.overflow:
-            wp.launch(fold_counters, dim=1, inputs=[slots, k, FOLD_MAX], outputs=[self.overflow], device=self.device)
+        self.rows.launch(KN.build_neighbour_list, self.n, [self.grid.id, x, self.radius, self.max_nbrs],
+                         [self.nbr_count, self.nbr_index], counter=self.overflow, fold=FOLD_MAX)
 
     def check_step(self, state_in: State, state_out: State, control: Control, dt: float) -> None:
         """What :meth:`step` checks before it launches anything (:func:`warp_isph.timestep.check_step`)."""
@@ -302,20 +276,19 @@ class SolverISPH:
         wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest], outputs=[self.ratio], device=dev)
         wp.launch(KS.particle_volume, dim=n, inputs=[self.rho_star, nf, mass, m.rho_ref], outputs=[self.volume],
                   device=dev)
-        threshold = self._surface_threshold
+        sf = self.surface
         measure = self.ratio
         if self.scheme.free_surface == "divergence":
             self.rows.launch(KS.div_position, n, [self.x_star, self.volume, cnt, idx, inv_h, alpha, kind],
                              [self.surface_measure])
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
-                  inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, threshold,
-                          self._wall_threshold, 1 - self._wall_neumann, self.liquid, self._liquid_threshold,
-                          self._min_fluid_nbrs],
+                  inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, sf.surface,
+                          sf.wall, 1 - self._wall_neumann, self.liquid, sf.liquid, sf.min_fluid_neighbours],
                   outputs=[self.dirichlet], device=dev)
-        if self._second_threshold > 0.0:
+        if sf.second > 0.0:
             wp.launch(KS.classify_near_surface, dim=n,
-                      inputs=[self.ratio, nf, cnt, idx, self._second_threshold],
+                      inputs=[self.ratio, nf, cnt, idx, sf.second],
                       outputs=[self.dirichlet], device=dev)
         wp.launch(KS.surface_pressure, dim=n,
                   inputs=[self.x_star, state_out.particle_v_star, self.dirichlet, nf, cnt, idx, mass, m.rho_ref,
@@ -365,16 +338,13 @@ class SolverISPH:
         mass, inv_h, alpha, kind = self._common()
         wp.launch(KS.pressure_term, dim=self.n, inputs=[self.cg.x, self.rho_star, m.n_fluid, m.rho_ref],
                   outputs=[self.p_term], device=self.device)
-        slots = self._count_slots if self.rows.threads > 1 else self.wall_hits
-        k = self.rows.launch(KS.correct, self.n, split=m.n_fluid, slot=True,
+        self.rows.launch(KS.correct, self.n, split=m.n_fluid, counter=self.wall_hits,
                   inputs=[state_in.particle_x, state_in.particle_v, self.x_star, state_out.particle_v_star,
                           self.rho_star,
                           self.cg.x, self.p_term, m.n_fluid, self.nbr_count, self.nbr_index, mass, m.rho_ref, inv_h, alpha,
                           kind, self.dt, self._box_lo, self._box_hi, self._box_axes],
                   outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
-                           state_out.particle_p, slots])
-        if slots is not self.wall_hits:
-            wp.launch(fold_counters, dim=1, inputs=[slots, k, FOLD_SUM], outputs=[self.wall_hits], device=self.device)
+                           state_out.particle_p])
 
     def _loads(self, state_in: State, state_out: State) -> None:
         m = self.model

@@ -23,6 +23,8 @@ from typing import Sequence
 
 import warp as wp
 
+from .kernels.counters import FOLD_SUM, fold_counters
+
 # rows below which a chunk is not split off: handing a chunk to another thread costs ~70-100 us
 # (a thread wake-up measured on a 2-CPU virtual machine), a pair pass ~0.2-0.5 us per row
 MIN_ROWS_PER_CHUNK = 1024
@@ -48,6 +50,7 @@ class RowLauncher:
         self.device = wp.get_device(device)
         self.threads = 1 if self.device.is_cuda else max(1, int(threads))
         self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="warp_isph") if self.threads > 1 else None
+        self._slots = None
 
     def chunks(self, n: int, split: int | None = None) -> list[tuple[int, int]]:
         """(offset, rows) of the chunks of [0, n): [0, split) (default n) in equal parts of at least
@@ -62,15 +65,19 @@ class RowLauncher:
         return [(bounds[c], bounds[c + 1] - bounds[c]) for c in range(k)]
 
     def launch(self, kernel, n: int, inputs: Sequence, outputs: Sequence = (), *, split: int | None = None,
-               slot: bool = False) -> int:
-        """Launch ``kernel`` over rows [0, n) (see :meth:`chunks` for ``split``); ``slot``: the
-        kernel takes a counter slot (the chunk index) after the offset. Returns the chunk count."""
+               counter: wp.array | None = None, fold: int = FOLD_SUM) -> int:
+        """Launch ``kernel`` over rows [0, n) (see :meth:`chunks` for ``split``). ``counter``: a (1,)
+        int32 run counter the kernel updates with ``atomic_*`` (its last output, after ``outputs``;
+        the kernel takes its slot after the offset): each chunk counts in a slot of its own, folded
+        into ``counter[0]`` by ``fold`` (FOLD_SUM or FOLD_MAX) afterwards. Returns the chunk count."""
         parts = self.chunks(n, split) if self._pool is not None else [(0, n)]
+        slots = counter if (counter is None or len(parts) == 1) else self._counter_slots()
 
         def run(c: int) -> None:
             offset, rows = parts[c]
-            head = [offset, c] if slot else [offset]
-            wp.launch(kernel, dim=rows, inputs=[*head, *inputs], outputs=list(outputs), device=self.device)
+            head = [offset] if counter is None else [offset, c]
+            tail = [] if counter is None else [slots]
+            wp.launch(kernel, dim=rows, inputs=[*head, *inputs], outputs=[*outputs, *tail], device=self.device)
 
         if len(parts) == 1:
             run(0)
@@ -79,7 +86,14 @@ class RowLauncher:
         run(0)
         for f in futures:
             f.result()
+        if counter is not None:
+            wp.launch(fold_counters, dim=1, inputs=[slots, len(parts), fold], outputs=[counter], device=self.device)
         return len(parts)
+
+    def _counter_slots(self) -> wp.array:
+        if self._slots is None:
+            self._slots = wp.zeros(self.threads, dtype=wp.int32, device=self.device)
+        return self._slots
 
     def close(self) -> None:
         """Stop the worker threads (also on garbage collection)."""
