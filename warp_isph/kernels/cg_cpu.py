@@ -103,6 +103,12 @@ S[6] = bound;
 const int maxit = F[2];
 int it = 0;
 bool done = (rr <= bound) || (rr == 0.0);
+// after an iteration: converged, or the iteration limit (counted as a failure)
+auto stop = [&]() -> bool {
+    if (rr <= bound) return true;
+    if (it >= maxit) { F[6] += 1; return true; }
+    return false;
+};
 double rz = 0.0;
 if (!sgs) {
     // Jacobi: z = D^-1 r
@@ -127,12 +133,8 @@ if (!sgs) {
             rr += ri * ri;
         }
         it += 1;
-        if (rr <= bound) {
-            done = true;
-        } else if (it >= maxit) {
-            done = true;
-            F[6] += 1;
-        } else {
+        done = stop();
+        if (!done) {
             double rz_new = 0.0;
             for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; rz_new += R[i] * Z[i]; }
             double beta = 0.0;
@@ -195,12 +197,8 @@ if (!sgs) {
             rr += ri * ri;
         }
         it += 1;
-        if (rr <= bound) {
-            done = true;
-        } else if (it >= maxit) {
-            done = true;
-            F[6] += 1;
-        } else {
+        done = stop();
+        if (!done) {
             double beta = 0.0;
             if (rz != 0.0) beta = rz_new / rz;
             rz = rz_new;
