@@ -132,8 +132,8 @@ class SolverConfig:
             float32's density resolution).
         ppe_max_iterations: CG iteration limit; reaching it counts as a failure.
         ppe_preconditioner: ``"jacobi"`` (every device) or ``"sgs"``, symmetric
-            Gauss-Seidel, CPU only (sequential): about half the iterations at
-            1.0-1.6x the time per solve (benchmarks/README.md).
+            Gauss-Seidel by Eisenstat's trick, CPU only (sequential): 2.1-2.3x
+            fewer iterations at 0.8-0.97x the time per solve (benchmarks/README.md).
         cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max [-].
         dt_max: upper bound of the adaptive time step [s].
         side_wall_damping: gamma [1/s] of a linear drag -gamma u (u relative

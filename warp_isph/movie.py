@@ -5,7 +5,8 @@ on a fixed scale from 0 to rho g H (H the tank height; the colour bar says so), 
 particles in grey, and the force of the liquid on the tank advancing beside it. 2D sections are
 drawn in their plane; 3D tanks from the side (the x-z plane, looking along +y). At most
 ``max_frames`` frames (the output frames subsampled evenly) at ``fps`` frames per second, so a
-movie costs a few per cent of the run; written with matplotlib's Pillow writer (GIF).
+movie costs a few per cent of the run; drawn with matplotlib (blitting the moving artists over
+the axes drawn once) and written as a GIF with Pillow.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ log = logging.getLogger(__name__)
 
 MAX_FRAMES = 60
 FPS = 10
+DPI = 64
 
 
 class MovieWriter:
@@ -69,7 +71,7 @@ class MovieWriter:
 
             matplotlib.use("Agg")
             import matplotlib.pyplot as plt
-            from matplotlib.animation import FuncAnimation, PillowWriter
+            from PIL import Image
         except ImportError:
             log.warning("matplotlib is not installed: no %s (pip install matplotlib)", self.path.name)
             return
@@ -123,10 +125,26 @@ class MovieWriter:
             cursor.set_xdata([f["time"], f["time"]])
             return fluid, walls, title, cursor, *lines
 
-        anim = FuncAnimation(fig, draw, frames=len(self.frames), blit=False)
+        # the axes, ticks and colour bar are drawn once; each frame redraws only what moves on top
+        # of them (matplotlib's blitting): a full redraw per frame took ~0.3 s, 40 % of a seed run
+        moving = (fluid, walls, title, cursor, *lines)
+        for art in moving:
+            art.set_animated(True)
+        fig.set_dpi(DPI)
+        canvas = fig.canvas
+        canvas.draw()
+        background = canvas.copy_from_bbox(fig.bbox)
+        images = []
+        for k in range(len(self.frames)):
+            draw(k)
+            canvas.restore_region(background)
+            for art in moving:
+                fig.draw_artist(art)
+            rgb = np.asarray(canvas.buffer_rgba())[..., :3]
+            images.append(Image.fromarray(rgb).quantize(colors=255, method=Image.Quantize.FASTOCTREE))
+        plt.close(fig)
         try:
-            anim.save(self.path, writer=PillowWriter(fps=self.fps), dpi=64)
+            images[0].save(self.path, save_all=True, append_images=images[1:], duration=int(1000 / self.fps),
+                           loop=0)
         except (OSError, ValueError) as exc:
             log.warning("could not write %s: %s", self.path, exc)
-        finally:
-            plt.close(fig)
