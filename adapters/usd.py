@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
+import numbers
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -26,6 +27,7 @@ import numpy as np
 
 from .usd_clips import ClipLayers
 from .usd_scene import (ARROW_PRIM, CLIP_ROOT, DEFAULT_CHUNK_FRAMES, DEFAULT_FILENAME, FLUID_PRIM,  # noqa: F401
+                        TEXT_CHUNK_FRAMES,
                         FORMAT_VERSION, FRAME_DOC, PALETTE_SIZE, TANK_PRIM, UNITS, WALLS_PRIM, _EXTENSIONS,
                         StagePrims, UsdUnavailableError, _bind_preview_material, _extent, _palette, _plain,
                         _pxr, _quat_from_matrix, _tank_surface)
@@ -45,7 +47,8 @@ class UsdWriter(StagePrims, ClipLayers):
         frame_rate: timeCodesPerSecond and framesPerSecond [1/s]; None =
             1 / ``RunInfo.output_interval`` (time code = frame number).
         chunk_frames: frames per clip layer, and the switch: a run expected
-            to write more frames than this is chunked; 0 or None never chunks.
+            to write more frames than this is chunked; 0 or None never chunks;
+            "auto" (default): DEFAULT_CHUNK_FRAMES, TEXT_CHUNK_FRAMES for ``.usda``.
         clips: True / False forces value clips on / off; None decides from
             ``chunk_frames`` as above.
         walls: ``"points"`` (wall particles), ``"mesh"`` (inside surfaces) or
@@ -73,7 +76,7 @@ class UsdWriter(StagePrims, ClipLayers):
     """
 
     def __init__(self, path: str | os.PathLike[str], frame_rate: float | None = None,
-                 chunk_frames: int | None = DEFAULT_CHUNK_FRAMES,
+                 chunk_frames: int | str | None = "auto",
                  *, clips: bool | None = None, walls: str = "both", force_arrow: bool = True,
                  arrow_scale: float | None = None, color_by: str | None = None,
                  color_range: tuple[float, float] | None = None, flush_every: int = 1, compact: bool = True,
@@ -87,8 +90,10 @@ class UsdWriter(StagePrims, ClipLayers):
             raise ValueError(f"walls = {walls!r}: choose 'points', 'mesh', 'both' or 'none'")
         if frame_rate is not None and not (frame_rate > 0 and math.isfinite(frame_rate)):
             raise ValueError(f"frame_rate = {frame_rate}: must be a positive number of frames per second")
-        if chunk_frames is not None and chunk_frames < 0:
-            raise ValueError(f"chunk_frames = {chunk_frames}: must be >= 0")
+        if chunk_frames == "auto":
+            chunk_frames = TEXT_CHUNK_FRAMES if ext == ".usda" else DEFAULT_CHUNK_FRAMES
+        if chunk_frames is not None and not (isinstance(chunk_frames, numbers.Integral) and chunk_frames >= 0):
+            raise ValueError(f"chunk_frames = {chunk_frames!r}: must be a whole number >= 0, None or 'auto'")
         if color_by not in (None, "pressure"):
             raise ValueError(f"color_by = {color_by!r}: choose None or 'pressure'")
         if color_range is not None and not (len(color_range) == 2 and color_range[1] > color_range[0]):
@@ -152,7 +157,7 @@ class UsdWriter(StagePrims, ClipLayers):
         else:
             self.use_clips = bool(self.clips)
         if self.use_clips and not self.chunk_frames:
-            self.chunk_frames = DEFAULT_CHUNK_FRAMES
+            self.chunk_frames = TEXT_CHUNK_FRAMES if self.ext == ".usda" else DEFAULT_CHUNK_FRAMES
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._remove_stale_clips()
 

@@ -16,6 +16,10 @@ log = logging.getLogger("warp_isph.adapters.usd")
 
 DEFAULT_CHUNK_FRAMES = 200
 """Frames per clip layer; runs expected to be longer are written with value clips."""
+TEXT_CHUNK_FRAMES = 20
+"""The same for ``.usda``: a text layer is written whole at every save, so its chunks are kept
+short (a frame then costs about the same at any point of the run: 37 ms at 5000 particles, where
+chunks of 200 frames took 340 ms on average)."""
 
 DEFAULT_FILENAME = "animation.usdc"
 

@@ -15,7 +15,8 @@ pxr = pytest.importorskip("pxr")
 from pxr import Gf, Sdf, Usd, UsdGeom  # noqa: E402
 
 from warp_isph.adapters.usd import (  # noqa: E402
-    FLUID_PRIM, TANK_PRIM, UsdWriter, check_stage, flatten_stage, render_frame_png, validation_errors)
+    FLUID_PRIM, TANK_PRIM, TEXT_CHUNK_FRAMES, UsdWriter, check_stage, flatten_stage, render_frame_png,
+    validation_errors)
 from warp_isph.frames import Frame, RunInfo  # noqa: E402
 
 INTERVAL = 0.01
@@ -267,6 +268,17 @@ def test_usda_and_layout_choice(tmp_path):
     assert not w.use_clips and not w.clip_dir.exists()     # stale clips of the last run removed
     with pytest.raises(ValueError, match="extension"):
         UsdWriter(tmp_path / "anim.abc")
+    # text layers are written whole at every save: a .usda run longer than TEXT_CHUNK_FRAMES is
+    # chunked that short, so a frame's save stays bounded however long the run
+    frames = make_frames(frames=TEXT_CHUNK_FRAMES + 5)
+    w = write(tmp_path / "long.usda", frames)
+    assert w.use_clips and w.chunk_frames == TEXT_CHUNK_FRAMES
+    assert sorted(p.name for p in w.clip_dir.iterdir()) == ["chunk_00000.usda", "chunk_00001.usda", "manifest.usda"]
+    assert check_stage(tmp_path / "long.usda")["errors"] == []
+    assert UsdWriter(tmp_path / "a.usdc").chunk_frames == UsdWriter(tmp_path / "b.usda", chunk_frames=200).chunk_frames
+    for bad in (-1, 2.5, "many"):
+        with pytest.raises(ValueError, match="chunk_frames"):
+            UsdWriter(tmp_path / "anim.usda", chunk_frames=bad)
 
 
 def test_three_dimensional_stage_and_picture(tmp_path):
