@@ -1,12 +1,14 @@
 """Two measurements beside the main table: particle order and the CG's preconditioner.
 
-    python benchmarks/solver_bench.py locality [--case dam-break] [--size 40k]
+    python benchmarks/solver_bench.py locality [--case dam-break] [--size 40k] [--flow-time T]
     python benchmarks/solver_bench.py preconditioners [--case dam-break] [--sizes 10k,40k,160k]
 
 ``locality``: the step's kernels, each launched again as the step launched it
 (the minimum of 7 repeats), with the fluid particles in the lattice order the
 model is built in and in a random order (the same cloud): what particle
-order costs the pair passes.
+order costs the pair passes. With ``--flow-time T``: after T seconds of the
+flow, the order the particles have then against the same cloud sorted by
+hash-grid cell (what reordering them would gain).
 
 ``preconditioners``: 8 steps from rest with each preconditioner, then the last
 PPE solved again 5 times from the previous step's pressure (the minimum
@@ -50,23 +52,45 @@ def _recorded_step(solver, sa, sb, ctl):
     return rec
 
 
-def locality(case: str, n: int) -> dict:
+def _permuted(model, state, perm):
+    """A copy of ``state`` with the fluid particles in the order ``perm`` (walls as they are)."""
+    out = model.state()
+    nf = model.n_fluid
+    for name in ("particle_x", "particle_v", "particle_rho", "particle_p"):
+        a = getattr(state, name).numpy()
+        a[:nf] = a[perm]
+        getattr(out, name).assign(a)
+    out.stable_dt, out.relaxation_dt = state.stable_dt, state.relaxation_dt
+    return out
+
+
+def locality(case: str, n: int, flow_time: float = 0.0) -> dict:
+    """``flow_time`` 0: the lattice order against a random one; > 0: after that long a run [s],
+    the order the particles then have against the same cloud sorted by hash-grid cell."""
     import warp as wp
 
     from warp_isph import SolverConfig, SolverISPH
 
     out = {}
-    for order in ("lattice", "random"):
-        model, _ = make_model(case, 2, n, "cpu")
-        solver = SolverISPH(model, SolverConfig(threads=1))
-        sa, sb, ctl = model.state(), model.state(), model.control()
-        if order == "random":
-            nf = model.n_fluid
-            perm = np.random.default_rng(0).permutation(nf)
-            for name in ("particle_x", "particle_v", "particle_rho", "particle_p"):
-                a = getattr(sa, name).numpy()
-                a[:nf] = a[perm]
-                getattr(sa, name).assign(a)
+    base_model, _ = make_model(case, 2, n, "cpu")
+    base_solver = SolverISPH(base_model, SolverConfig(threads=1))
+    s0, s1, c0 = base_model.state(), base_model.state(), base_model.control()
+    t = 0.0
+    while t < flow_time:
+        dt = base_solver.stable_dt(s0, c0)
+        base_solver.step(s0, s1, c0, dt)
+        s0, s1, t = s1, s0, t + dt
+    nf = base_model.n_fluid
+    if flow_time > 0.0:
+        x = s0.particle_x.numpy()[:nf]
+        cell = np.floor((x - x.min(axis=0)) / (2.0 * base_model.h)).astype(np.int64)
+        orders = {f"after {flow_time:g} s": np.arange(nf),
+                  "sorted by cell": np.lexsort((np.arange(nf), cell[:, 0], cell[:, 1], cell[:, 2]))}
+    else:
+        orders = {"lattice": np.arange(nf), "random": np.random.default_rng(0).permutation(nf)}
+    for order, perm in orders.items():
+        model, solver = base_model, SolverISPH(base_model, SolverConfig(threads=1))
+        sa, sb, ctl = _permuted(model, s0, perm), model.state(), model.control()
         for _ in range(3):
             solver.step(sa, sb, ctl, solver.stable_dt(sa, ctl))
             sa, sb = sb, sa
@@ -79,9 +103,11 @@ def locality(case: str, n: int) -> dict:
                 best[kern.key] = min(best.get(kern.key, 1e9), time.perf_counter() - t)
         out[order] = {"kernels_ms": {k: 1e3 * v for k, v in sorted(best.items(), key=lambda kv: -kv[1])},
                       "sum_ms": 1e3 * sum(best.values())}
-        print(f"{order:8s} {out[order]['sum_ms']:8.1f} ms  " +
+        print(f"{order:14s} {out[order]['sum_ms']:8.1f} ms  " +
               " ".join(f"{k}={v:.1f}" for k, v in list(out[order]["kernels_ms"].items())[:6]))
-    out["random_over_lattice"] = out["random"]["sum_ms"] / out["lattice"]["sum_ms"]
+    first, second = list(orders)
+    out["ratio"] = f"{second} / {first}"
+    out["ratio_value"] = out[second]["sum_ms"] / out[first]["sum_ms"]
     return out
 
 
@@ -124,6 +150,8 @@ def main(argv=None) -> int:
     p.add_argument("what", choices=["locality", "preconditioners"])
     p.add_argument("--case", default="dam-break", choices=["hydrostatic", "dam-break"])
     p.add_argument("--size", default="40k", help="locality: fluid particles (2D)")
+    p.add_argument("--flow-time", type=float, default=0.0,
+                   help="locality: run this long first [s] and compare the order then with a cell sort")
     p.add_argument("--sizes", default="10k,40k,160k", help="preconditioners: fluid particles (2D), comma list")
     p.add_argument("--json", default=str(ROOT / "benchmarks" / "results" / "solver.json"))
     args = p.parse_args(argv)
@@ -133,8 +161,9 @@ def main(argv=None) -> int:
     path = Path(args.json)
     report = json.loads(path.read_text()) if path.is_file() else {}
     if args.what == "locality":
-        report["locality"] = {"case": args.case, "size": parse_size(args.size),
-                              **locality(args.case, parse_size(args.size))}
+        key = "locality" if args.flow_time <= 0.0 else f"locality_after_{args.flow_time:g}_s"
+        report[key] = {"case": args.case, "size": parse_size(args.size),
+                       **locality(args.case, parse_size(args.size), args.flow_time)}
     else:
         report["preconditioners"] = {"case": args.case, "density_tolerance": 1e-5, "runs": {
             str(n): preconditioners(args.case, n) for n in (parse_size(s) for s in args.sizes.split(","))}}
