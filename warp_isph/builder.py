@@ -214,6 +214,7 @@ class ModelBuilder:
         have a cut support, so their rest density is below the liquid's)."""
         from .kernels import neighbours as KN
         from .kernels import step as KS
+        from .kernels.types import sph_constants
 
         pts = np.concatenate([walls, full]).astype(np.float32)
         n = len(pts)
@@ -240,7 +241,7 @@ class ModelBuilder:
         liquid = wp.zeros(n, dtype=float, device=dev)
         vel = wp.zeros(n, dtype=wp.vec3, device=dev)
         alpha = kernel_alpha(self.kernel, self.tank.dim, self.h)
-        wp.launch(KS.density, dim=n, inputs=[0, x, vel, 0, count, index, mass, 1.0, 1.0 / self.h, alpha,
-                                             kernel_id(self.kernel), 2.0],
+        sph = sph_constants(mass, 1.0, 1.0 / self.h, alpha, kernel_id(self.kernel))
+        wp.launch(KS.density, dim=n, inputs=[0, x, vel, 0, count, index, sph, 2.0],
                   outputs=[rho, div, nfl, liquid], device=dev)
         return rho.numpy()[: len(walls)]

@@ -37,6 +37,7 @@ from .timestep import check_step, stable_dt, time_scale
 from .sph import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
 from .threads import RowLauncher, resolve_threads
 from .kernels.counters import FOLD_MAX
+from .kernels.types import sph_constants
 
 
 log = logging.getLogger(__name__)
@@ -67,6 +68,8 @@ class SolverISPH:
         self.kind = kernel_id(model.kernel)
         self.alpha = kernel_alpha(model.kernel, model.dim, h)
         self.eta2 = (0.1 * h) ** 2
+        # the pair sums' constants, one kernel argument
+        self.sph = sph_constants(model.particle_mass, model.rho_ref, self.inv_h, self.alpha, self.kind, self.eta2)
         self.radius = 2.0 * h + NEIGHBOUR_SKIN * dx
         if cfg.max_neighbours > 0:
             self.max_nbrs = cfg.max_neighbours
@@ -183,10 +186,6 @@ class SolverISPH:
         return bool(m.tank.closed and m.still_water_level >= m.tank.height - 0.5 * m.spacing)
 
     # ------------------------------------------------------------------
-    def _common(self):
-        m = self.model
-        return m.particle_mass, self.inv_h, self.alpha, self.kind
-
     def build_neighbours(self, x: wp.array) -> None:
         """Rebuild the hash grid and neighbour list for positions ``x`` ((n,) vec3 [m], tank frame)."""
         self.grid.build(x, self.cell_size)
@@ -231,13 +230,13 @@ class SolverISPH:
     def _shifting(self, state_out: State) -> None:
         """Particle shifting of the new positions (after the loads: they see the step's cloud)."""
         m = self.model
-        mass, inv_h, alpha, kind = self._common()
+        mass = self.model.particle_mass
         coef = self.scheme.shifting * m.h * self._dt
         wp.launch(KS.particle_volume, dim=self.n, inputs=[state_out.particle_rho, m.n_fluid, mass, m.rho_ref],
                   outputs=[self.volume], device=self.device)
         self.rows.launch(KSH.shift_compute, self.n, split=m.n_fluid,
                   inputs=[state_out.particle_x, state_out.particle_v, self.volume, m.n_fluid,
-                          self.nbr_count, self.nbr_index, self.dirichlet, inv_h, alpha, kind,
+                          self.nbr_count, self.nbr_index, self.dirichlet, self.sph,
                           self._w_dx, coef, 0.2 * m.spacing, self.plane_normal, self._box_lo, self._box_hi,
                           self._box_axes],
                   outputs=[self.shift_dr, self.shift_v])
@@ -255,23 +254,20 @@ class SolverISPH:
 
     def _predict(self, state_in: State, state_out: State, control: Control) -> None:
         m = self.model
-        mass, inv_h, alpha, kind = self._common()
         # without viscosity the predictor has no pair loop: too short to be worth a split
         self.rows.launch(KS.predict, self.n, split=m.n_fluid if m.viscosity > 0.0 else 0,
                   inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, m.n_fluid,
-                          self.nbr_count, self.nbr_index, mass, m.viscosity, m.rho_ref, inv_h, alpha, kind,
-                          self.eta2, control.frame, self.dt, self.plane_normal, self.scheme.predictor_theta,
+                          self.nbr_count, self.nbr_index, self.sph, m.viscosity, control.frame, self.dt, self.plane_normal, self.scheme.predictor_theta,
                           self.config.side_wall_damping, float(self._wall_neumann)],
                   outputs=[self.x_star, state_out.particle_v_star, self.acc_visc])
 
     def _density(self, state_out: State, control: Control) -> None:
         """Density and velocity divergence at r*, then free-surface / dry-wall rows."""
         m, dev, n, nf = self.model, self.device, self.n, self.model.n_fluid
-        mass, inv_h, alpha, kind = self._common()
+        mass = self.model.particle_mass
         cnt, idx = self.nbr_count, self.nbr_index
         self.rows.launch(KS.density, n,
-                         [self.x_star, state_out.particle_v_star, nf, cnt, idx, mass, m.rho_ref, inv_h, alpha, kind,
-                          self._contact_q],
+                         [self.x_star, state_out.particle_v_star, nf, cnt, idx, self.sph, self._contact_q],
                          [self.rho_star, self.div_v, self.fluid_nbrs, self.liquid])
         wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest], outputs=[self.ratio], device=dev)
         wp.launch(KS.particle_volume, dim=n, inputs=[self.rho_star, nf, mass, m.rho_ref], outputs=[self.volume],
@@ -279,7 +275,7 @@ class SolverISPH:
         sf = self.surface
         measure = self.ratio
         if self.scheme.free_surface == "divergence":
-            self.rows.launch(KS.div_position, n, [self.x_star, self.volume, cnt, idx, inv_h, alpha, kind],
+            self.rows.launch(KS.div_position, n, [self.x_star, self.volume, cnt, idx, self.sph],
                              [self.surface_measure])
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
@@ -291,17 +287,15 @@ class SolverISPH:
                       inputs=[self.ratio, nf, cnt, idx, sf.second],
                       outputs=[self.dirichlet], device=dev)
         wp.launch(KS.surface_pressure, dim=n,
-                  inputs=[self.x_star, state_out.particle_v_star, self.dirichlet, nf, cnt, idx, mass, m.rho_ref,
-                          inv_h, alpha, kind, m.spacing, self._r_top, self._r_second, control.frame, self.liquid],
+                  inputs=[self.x_star, state_out.particle_v_star, self.dirichlet, nf, cnt, idx, self.sph, m.spacing, self._r_top, self._r_second, control.frame, self.liquid],
                   outputs=[self.p_dir], device=dev)
 
     def _assemble(self, state_in: State, state_out: State, control: Control) -> None:
         m = self.model
-        mass, inv_h, alpha, kind = self._common()
         self.rows.launch(KS.assemble_ppe, self.n,
                   inputs=[self.x_star, self.rho_star, m.n_fluid, self.nbr_count, self.nbr_index, self.dirichlet,
                           self.p_dir, state_in.particle_p, self.rho_rest, self.div_v, self._w_div, self._w_rho,
-                          self._dt_rho, self._rho_near, mass, m.rho_ref, inv_h, alpha, kind, self.eta2, self.dt,
+                          self._dt_rho, self._rho_near, self.sph, self.dt,
                           self._wall_neumann, control.frame],
                   outputs=[self.diag, self.offd, self.ppe_count, self.ppe_col, self.cg.b, self.cg.x])
 
@@ -335,25 +329,22 @@ class SolverISPH:
 
     def _correct(self, state_in: State, state_out: State) -> None:
         m = self.model
-        mass, inv_h, alpha, kind = self._common()
         wp.launch(KS.pressure_term, dim=self.n, inputs=[self.cg.x, self.rho_star, m.n_fluid, m.rho_ref],
                   outputs=[self.p_term], device=self.device)
         self.rows.launch(KS.correct, self.n, split=m.n_fluid, counter=self.wall_hits,
                   inputs=[state_in.particle_x, state_in.particle_v, self.x_star, state_out.particle_v_star,
                           self.rho_star,
-                          self.cg.x, self.p_term, m.n_fluid, self.nbr_count, self.nbr_index, mass, m.rho_ref, inv_h, alpha,
-                          kind, self.dt, self._box_lo, self._box_hi, self._box_axes],
+                          self.cg.x, self.p_term, m.n_fluid, self.nbr_count, self.nbr_index, self.sph, self.dt, self._box_lo, self._box_hi, self._box_axes],
                   outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
                            state_out.particle_p])
 
     def _loads(self, state_in: State, state_out: State) -> None:
         m = self.model
-        mass, inv_h, alpha, kind = self._common()
         # one launch: the pair loops are the wall rows', a small share of the particles
         wp.launch(wall_loads, dim=self.n, device=self.device,
                   inputs=[0, state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.x_star,
                           self.rho_star, state_out.particle_p, state_out.particle_x, m.n_fluid, self.nbr_count,
-                          self.nbr_index, mass, m.viscosity, m.rho_ref, inv_h, alpha, kind, self.eta2, self.ref],
+                          self.nbr_index, self.sph, m.viscosity, self.ref],
                   outputs=[self.load_rows])
         self.load_reduce(self.load_rows, self.n)
 

@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import beyond_support, kernel_grad_factor, kernel_w, kernel_w_grad_factor, pair_density
-from .types import WALL_CONTACT_Q
+from .types import SphConstants
 
 
 @wp.kernel
@@ -15,11 +15,7 @@ def density(
     n_fluid: int,
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
-    mass: float,
-    rho_ref: float,
-    inv_h: float,
-    alpha: float,
-    kind: int,
+    sph: SphConstants,
     contact_q: float,
     rho: wp.array(dtype=float),
     div_v: wp.array(dtype=float),
@@ -40,7 +36,7 @@ def density(
     i = wp.tid() + offset
     xi = x[i]
     vi = v[i]
-    w0 = mass * kernel_w(0.0, inv_h, alpha, kind)
+    w0 = sph.mass * kernel_w(0.0, sph.inv_h, sph.alpha, sph.kind)
     s = w0
     sw = float(0.0)
     d = float(0.0)
@@ -48,22 +44,22 @@ def density(
     for k in range(nbr_count[i]):
         j = nbr_index[i, k]
         rij = xi - x[j]
-        if beyond_support(rij, inv_h):
+        if beyond_support(rij, sph.inv_h):
             continue
         r2 = wp.dot(rij, rij)
-        w, f = kernel_w_grad_factor(r2, inv_h, alpha, kind)
-        s += mass * w
+        w, f = kernel_w_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
+        s += sph.mass * w
         d += wp.dot(v[j] - vi, rij) * f
         if j < n_fluid:
             # q as the kernels compute it (a contact at q = 2 - 1 ulp must also have a PPE weight)
-            if wp.sqrt(r2) * inv_h < contact_q:
+            if wp.sqrt(r2) * sph.inv_h < contact_q:
                 nf += 1
         else:
-            sw += mass * w
+            sw += sph.mass * w
     rho[i] = s
-    div_v[i] = d * mass / rho_ref
+    div_v[i] = d * sph.mass / sph.rho_ref
     fluid_neighbours[i] = wp.int32(nf)
-    liquid[i] = ((s - sw) / rho_ref) / wp.max(1.0 - sw / rho_ref, 0.05)
+    liquid[i] = ((s - sw) / sph.rho_ref) / wp.max(1.0 - sw / sph.rho_ref, 0.05)
 
 
 @wp.kernel
@@ -73,9 +69,7 @@ def div_position(
     volume: wp.array(dtype=float),
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
+    sph: SphConstants,
     out: wp.array(dtype=float),
 ):
     """div r = -sum_j V_j r_ij . grad_i W_ij (= dimension inside the liquid); V from
@@ -87,7 +81,7 @@ def div_position(
         j = nbr_index[i, k]
         rij = xi - x[j]
         r2 = wp.dot(rij, rij)
-        s -= volume[j] * r2 * kernel_grad_factor(r2, inv_h, alpha, kind)
+        s -= volume[j] * r2 * kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
     out[i] = s
 
 

@@ -13,6 +13,7 @@ columns 0-2 pressure force, 3-5 viscous force, 6-8 pressure moment,
 
 import warp as wp
 
+from .types import SphConstants
 from .sph import kernel_grad, kernel_grad_factor
 
 LOAD_COLUMNS = 16
@@ -38,13 +39,8 @@ def wall_loads(
     n_fluid: int,
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
-    mass: float,
+    sph: SphConstants,
     nu: float,
-    rho_ref: float,
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    eta2: float,
     ref: wp.vec3,
     out: wp.array2d(dtype=wp.float64),
 ):
@@ -55,11 +51,11 @@ def wall_loads(
         put3(out, i, 3, zero)
         put3(out, i, 6, zero)
         put3(out, i, 9, zero)
-        put3(out, i, 12, x_new[i] * mass)
-        out[i, 15] = wp.float64(mass)
+        put3(out, i, 12, x_new[i] * sph.mass)
+        out[i, 15] = wp.float64(sph.mass)
         return
     xi = x[i]
-    pi_term = p[i] / (rho_ref * rho_ref)
+    pi_term = p[i] / (sph.rho_ref * sph.rho_ref)
     fp = wp.vec3(0.0, 0.0, 0.0)
     fv = wp.vec3(0.0, 0.0, 0.0)
     for k in range(nbr_count[i]):
@@ -68,15 +64,17 @@ def wall_loads(
             # pressure pair at the predicted positions (walls do not move)
             rho_j = rho_star[j]
             rij = xi - x_star[j]
-            fp -= mass * mass * (pi_term + p[j] / (rho_j * rho_j)) * kernel_grad(rij, inv_h, alpha, kind)
+            gw = kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
+            fp -= sph.mass * sph.mass * (pi_term + p[j] / (rho_j * rho_j)) * gw
             if nu > 0.0:
                 # viscous pair at the start-of-step positions, wall velocity 0
                 r0 = xi - x[j]
                 r2 = wp.dot(r0, r0)
-                s = rho[j] + rho_ref
-                coef = 4.0 * mass * nu * s * r2 * kernel_grad_factor(r2, inv_h, alpha, kind) / (s * s * (r2 + eta2))
+                s = rho[j] + sph.rho_ref
+                gf = kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
+                coef = 4.0 * sph.mass * nu * s * r2 * gf / (s * s * (r2 + sph.eta2))
                 # force on the fluid particle j is mass * coef * (v_j - 0); the wall gets minus that
-                fv -= mass * coef * v[j]
+                fv -= sph.mass * coef * v[j]
     arm = xi - ref
     put3(out, i, 0, fp)
     put3(out, i, 3, fv)

@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import beyond_support, laplacian_weight, pair_density
-from .types import ROW_OUT, ROW_UNKNOWN, FrameMotion, body_force
+from .types import FrameMotion, ROW_OUT, ROW_UNKNOWN, SphConstants, body_force
 
 
 @wp.kernel
@@ -24,12 +24,7 @@ def assemble_ppe(
     w_rho: float,
     dt_rho: float,
     rho_near_surface: float,
-    mass: float,
-    rho_ref: float,
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    eta2: float,
+    sph: SphConstants,
     dt: wp.array(dtype=float),
     wall_neumann: int,
     frame: wp.array(dtype=FrameMotion),
@@ -88,7 +83,7 @@ def assemble_ppe(
         ppe_count[i] = 0
         return
     xi = x[i]
-    rho_i = pair_density(i, n_fluid, rho, rho_ref)
+    rho_i = pair_density(i, n_fluid, rho, sph.rho_ref)
     # the diagonal sums the very float64 values stored off the diagonal, so that a row of a
     # completely filled tank sums to zero in float64 and the singular matrix stays positive
     # semi-definite (a float32 sum left the rows off by ~1e-7 relative: an eigenvalue of
@@ -107,9 +102,10 @@ def assemble_ppe(
         if neumann and j >= n_fluid:
             continue
         rij = xi - x[j]
-        if beyond_support(rij, inv_h):
+        if beyond_support(rij, sph.inv_h):
             continue
-        w = laplacian_weight(rij, rho_i, pair_density(j, n_fluid, rho, rho_ref), mass, inv_h, alpha, kind, eta2)
+        rho_j = pair_density(j, n_fluid, rho, sph.rho_ref)
+        w = laplacian_weight(rij, rho_i, rho_j, sph.mass, sph.inv_h, sph.alpha, sph.kind, sph.eta2)
         if w == 0.0:
             continue
         d += wp.float64(w)
@@ -129,9 +125,9 @@ def assemble_ppe(
     drho = rho[i] - rho_rest[i]
     if near < 1.0:
         drho = wp.max(drho, 0.0)
-    src = -w_div * div_v[i] / h + w_rho * drho / (rho_ref * dt_rho * dt_rho)
+    src = -w_div * div_v[i] / h + w_rho * drho / (sph.rho_ref * dt_rho * dt_rho)
     if neumann:
-        src = rho_ref * bn
+        src = sph.rho_ref * bn
     rhs[i] = wp.float64(src + bd)
     x0[i] = wp.float64(p_prev[i])
 

@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import beyond_support, kernel_grad, kernel_grad_factor, pair_density
-from .types import FrameMotion, body_force
+from .types import FrameMotion, SphConstants, body_force
 
 
 @wp.kernel
@@ -16,13 +16,8 @@ def predict(
     n_fluid: int,
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
-    mass: float,
+    sph: SphConstants,
     nu: float,
-    rho_ref: float,
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    eta2: float,
     frame: wp.array(dtype=FrameMotion),
     dt: wp.array(dtype=float),
     plane_normal: wp.vec3,
@@ -67,16 +62,17 @@ def predict(
         for k in range(nbr_count[i]):
             j = nbr_index[i, k]
             rij = xi - x[j]
-            if beyond_support(rij, inv_h):
+            if beyond_support(rij, sph.inv_h):
                 continue
             r2 = wp.dot(rij, rij)
-            rho_j = pair_density(j, n_fluid, rho, rho_ref)
+            rho_j = pair_density(j, n_fluid, rho, sph.rho_ref)
             s = rho_i + rho_j
             # eq. (24) with mu = rho nu; walls are no-slip (velocity 0 in the tank frame)
             vj = wp.vec3(0.0, 0.0, 0.0)
             if j < n_fluid:
                 vj = v[j]
-            coef = 4.0 * mass * nu * s * r2 * kernel_grad_factor(r2, inv_h, alpha, kind) / (s * s * (r2 + eta2))
+            gf = kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
+            coef = 4.0 * sph.mass * nu * s * r2 * gf / (s * s * (r2 + sph.eta2))
             a += coef * (vi - vj)
     acc_visc[i] = a
     # side_damping: the 2D section's front and back walls, a linear drag on the velocity
@@ -112,11 +108,7 @@ def correct(
     n_fluid: int,
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
-    mass: float,
-    rho_ref: float,
-    inv_h: float,
-    alpha: float,
-    kind: int,
+    sph: SphConstants,
     dt: wp.array(dtype=float),
     box_lo: wp.vec3,
     box_hi: wp.vec3,
@@ -144,7 +136,7 @@ def correct(
     for k in range(nbr_count[i]):
         j = nbr_index[i, k]
         rij = xi - x_star[j]
-        a -= mass * (pi_term + p_term[j]) * kernel_grad(rij, inv_h, alpha, kind)
+        a -= sph.mass * (pi_term + p_term[j]) * kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
     vn = v_star[i] + a * dt[0]
     xn = x[i] + 0.5 * (v[i] + vn) * dt[0]
     # Safeguard: a particle that crossed a wall surface of the (box) tank is put back on

@@ -19,7 +19,7 @@ outwards. A shift is at most ``max_shift`` and never leaves the tank box.
 import warp as wp
 
 from .sph import beyond_support, kernel_w_grad_factor
-from .types import ROW_UNKNOWN
+from .types import ROW_UNKNOWN, SphConstants
 
 
 @wp.kernel
@@ -32,9 +32,7 @@ def shift_compute(
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
     dirichlet: wp.array(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
+    sph: SphConstants,
     w_dx: float,
     coef: float,
     max_shift: float,
@@ -68,9 +66,9 @@ def shift_compute(
         if j < n_fluid and dirichlet[j] != ROW_UNKNOWN:
             near = True
         rij = xi - x[j]
-        if beyond_support(rij, inv_h):
+        if beyond_support(rij, sph.inv_h):
             continue
-        w, f = kernel_w_grad_factor(wp.dot(rij, rij), inv_h, alpha, kind)
+        w, f = kernel_w_grad_factor(wp.dot(rij, rij), sph.inv_h, sph.alpha, sph.kind)
         gv = rij * (volume[j] * f)      # V_j grad W_ij
         if j < n_fluid:
             du = v[j] - vi

@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import kernel_grad
-from .types import ROW_NEAR_SURFACE, ROW_OUT, ROW_SURFACE, ROW_UNKNOWN, FrameMotion, body_force
+from .types import FrameMotion, ROW_NEAR_SURFACE, ROW_OUT, ROW_SURFACE, ROW_UNKNOWN, SphConstants, body_force
 
 
 @wp.kernel
@@ -94,11 +94,7 @@ def surface_pressure(
     n_fluid: int,
     nbr_count: wp.array(dtype=wp.int32),
     nbr_index: wp.array2d(dtype=wp.int32),
-    mass: float,
-    rho_ref: float,
-    inv_h: float,
-    alpha: float,
-    kind: int,
+    sph: SphConstants,
     spacing: float,
     r_top: float,
     r_second: float,
@@ -132,12 +128,12 @@ def surface_pressure(
     c = wp.vec3(0.0, 0.0, 0.0)
     for k in range(nbr_count[i]):
         j = nbr_index[i, k]
-        c += kernel_grad(xi - x[j], inv_h, alpha, kind)
-    c = c * (mass / rho_ref)
+        c += kernel_grad(xi - x[j], sph.inv_h, sph.alpha, sph.kind)
+    c = c * (sph.mass / sph.rho_ref)
     lc = wp.length(c)
     val = float(0.0)
-    if lc > 1.0e-6 * inv_h:
+    if lc > 1.0e-6 * sph.inv_h:
         n = -c / lc
         f = body_force(frame[0], xi, v[i])
-        val = rho_ref * depth * wp.max(0.0, -wp.dot(f, n))
+        val = sph.rho_ref * depth * wp.max(0.0, -wp.dot(f, n))
     p_dir[i] = val

@@ -17,6 +17,29 @@ ROW_OUT = wp.constant(4)            # a wall particle without liquid contact: in
 
 
 @wp.struct
+class SphConstants:
+    """The constants of a model's pair sums (SI): particle ``mass`` [kg; 2D: kg/m], the rest
+    density ``rho_ref`` [kg/m^3], ``inv_h`` = 1 / smoothing length [1/m], the kernel's
+    normalisation ``alpha`` and id ``kind`` (:mod:`warp_isph.kernels.sph`), and ``eta2`` =
+    (0.1 h)^2 [m^2], the Laplacian's regularisation."""
+
+    mass: float
+    rho_ref: float
+    inv_h: float
+    alpha: float
+    kind: int
+    eta2: float
+
+
+def sph_constants(mass: float, rho_ref: float, inv_h: float, alpha: float, kind: int,
+                  eta2: float = 0.0) -> SphConstants:
+    """A :class:`SphConstants` with these values (host side)."""
+    c = SphConstants()
+    c.mass, c.rho_ref, c.inv_h, c.alpha, c.kind, c.eta2 = mass, rho_ref, inv_h, alpha, int(kind), eta2
+    return c
+
+
+@wp.struct
 class FrameMotion:
     """Motion of the tank frame relative to the earth, expressed in the tank frame (SI).
 
