@@ -279,6 +279,16 @@ static fmi2Status put_vrs(Inst *c, const fmi2ValueReference vr[], size_t n) {
     return fmi2OK;
 }
 
+/* A get request (op "GR", "GI", "GB", "GS") for n references, the held inputs sent first; on
+   success *values points at the answer's space-separated values. */
+static fmi2Status get_request(Inst *c, const char *op, const fmi2ValueReference vr[], size_t n, char **values) {
+    if (flush(c) > fmi2Warning) return fmi2Fatal;
+    fprintf(c->to, "%s %zu", op, n); put_vrs(c, vr, n);
+    fmi2Status st = send_raw(c, "");
+    if (st <= fmi2Warning) *values = payload(c);
+    return st;
+}
+
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
     if (c->out_valid) {                     /* outputs after a step: from the cache, no round trip */
@@ -286,35 +296,31 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         for (; k < n; k++) { long at = find(c->out_vr, c->n_out, vr[k]); if (at < 0) break; v[k] = c->out_val[at]; }
         if (k == n) return fmi2OK;
     }
-    if (flush(c) > fmi2Warning) return fmi2Fatal;
-    fprintf(c->to, "GR %zu", n); put_vrs(c, vr, n);
-    fmi2Status st = send_raw(c, "");
-    if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = strtod(p, &p); }
+    char *p;
+    fmi2Status st = get_request(c, "GR", vr, n, &p);
+    if (st <= fmi2Warning) for (size_t i = 0; i < n; i++) v[i] = strtod(p, &p);
     return st;
 }
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
-    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
-    fprintf(c->to, "GI %zu", n); put_vrs(c, vr, n);
-    fmi2Status st = send_raw(c, "");
-    if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = (fmi2Integer)strtol(p, &p, 10); }
+    char *p;
+    fmi2Status st = get_request(comp, "GI", vr, n, &p);
+    if (st <= fmi2Warning) for (size_t i = 0; i < n; i++) v[i] = (fmi2Integer)strtol(p, &p, 10);
     return st;
 }
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
-    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
-    fprintf(c->to, "GB %zu", n); put_vrs(c, vr, n);
-    fmi2Status st = send_raw(c, "");
-    if (st <= fmi2Warning) { char *p = payload(c); for (size_t i = 0; i < n; i++) v[i] = (fmi2Boolean)strtol(p, &p, 10); }
+    char *p;
+    fmi2Status st = get_request(comp, "GB", vr, n, &p);
+    if (st <= fmi2Warning) for (size_t i = 0; i < n; i++) v[i] = (fmi2Boolean)strtol(p, &p, 10);
     return st;
 }
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
-    Inst *c = comp; if (flush(c) > fmi2Warning) return fmi2Fatal;
-    fprintf(c->to, "GS %zu", n); put_vrs(c, vr, n);
-    fmi2Status st = send_raw(c, "");
+    Inst *c = comp;
+    char *p;
+    fmi2Status st = get_request(c, "GS", vr, n, &p);
     if (st > fmi2Warning) return st;
     for (size_t i = 0; i < c->nstrings; i++) free(c->strings[i]);
     free(c->strings);
     c->strings = calloc(n ? n : 1, sizeof(char *)); c->nstrings = n;
-    char *p = payload(c);
     for (size_t i = 0; i < n; i++) {
         while (*p == ' ') p++;
         char *q = p; while (*q && *q != ' ') q++;
