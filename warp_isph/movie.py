@@ -123,7 +123,6 @@ class MovieWriter:
             for j, line in enumerate(lines):
                 line.set_data(t[upto], force[upto, j])
             cursor.set_xdata([f["time"], f["time"]])
-            return fluid, walls, title, cursor, *lines
 
         # the axes, ticks and colour bar are drawn once; each frame redraws only what moves on top
         # of them (matplotlib's blitting): a full redraw per frame took ~0.3 s, 40 % of a seed run
