@@ -230,10 +230,9 @@ class SolverISPH:
     def _shifting(self, state_out: State) -> None:
         """Particle shifting of the new positions (after the loads: they see the step's cloud)."""
         m = self.model
-        mass = self.model.particle_mass
         coef = self.scheme.shifting * m.h * self._dt
-        wp.launch(KS.particle_volume, dim=self.n, inputs=[state_out.particle_rho, m.n_fluid, mass, m.rho_ref],
-                  outputs=[self.volume], device=self.device)
+        wp.launch(KS.particle_volume, dim=self.n, inputs=[state_out.particle_rho, m.n_fluid, m.particle_mass,
+                                                          m.rho_ref], outputs=[self.volume], device=self.device)
         self.rows.launch(KSH.shift_compute, self.n, split=m.n_fluid,
                   inputs=[state_out.particle_x, state_out.particle_v, self.volume, m.n_fluid,
                           self.nbr_count, self.nbr_index, self.dirichlet, self.sph,
@@ -257,21 +256,21 @@ class SolverISPH:
         # without viscosity the predictor has no pair loop: too short to be worth a split
         self.rows.launch(KS.predict, self.n, split=m.n_fluid if m.viscosity > 0.0 else 0,
                   inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, m.n_fluid,
-                          self.nbr_count, self.nbr_index, self.sph, m.viscosity, control.frame, self.dt, self.plane_normal, self.scheme.predictor_theta,
-                          self.config.side_wall_damping, float(self._wall_neumann)],
+                          self.nbr_count, self.nbr_index, self.sph, m.viscosity, control.frame, self.dt,
+                          self.plane_normal, self.scheme.predictor_theta, self.config.side_wall_damping,
+                          float(self._wall_neumann)],
                   outputs=[self.x_star, state_out.particle_v_star, self.acc_visc])
 
     def _density(self, state_out: State, control: Control) -> None:
         """Density and velocity divergence at r*, then free-surface / dry-wall rows."""
         m, dev, n, nf = self.model, self.device, self.n, self.model.n_fluid
-        mass = self.model.particle_mass
         cnt, idx = self.nbr_count, self.nbr_index
         self.rows.launch(KS.density, n,
                          [self.x_star, state_out.particle_v_star, nf, cnt, idx, self.sph, self._contact_q],
                          [self.rho_star, self.div_v, self.fluid_nbrs, self.liquid])
         wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest], outputs=[self.ratio], device=dev)
-        wp.launch(KS.particle_volume, dim=n, inputs=[self.rho_star, nf, mass, m.rho_ref], outputs=[self.volume],
-                  device=dev)
+        wp.launch(KS.particle_volume, dim=n, inputs=[self.rho_star, nf, m.particle_mass, m.rho_ref],
+                  outputs=[self.volume], device=dev)
         sf = self.surface
         measure = self.ratio
         if self.scheme.free_surface == "divergence":
@@ -287,7 +286,8 @@ class SolverISPH:
                       inputs=[self.ratio, nf, cnt, idx, sf.second],
                       outputs=[self.dirichlet], device=dev)
         wp.launch(KS.surface_pressure, dim=n,
-                  inputs=[self.x_star, state_out.particle_v_star, self.dirichlet, nf, cnt, idx, self.sph, m.spacing, self._r_top, self._r_second, control.frame, self.liquid],
+                  inputs=[self.x_star, state_out.particle_v_star, self.dirichlet, nf, cnt, idx, self.sph, m.spacing,
+                          self._r_top, self._r_second, control.frame, self.liquid],
                   outputs=[self.p_dir], device=dev)
 
     def _assemble(self, state_in: State, state_out: State, control: Control) -> None:
@@ -334,7 +334,8 @@ class SolverISPH:
         self.rows.launch(KS.correct, self.n, split=m.n_fluid, counter=self.wall_hits,
                   inputs=[state_in.particle_x, state_in.particle_v, self.x_star, state_out.particle_v_star,
                           self.rho_star,
-                          self.cg.x, self.p_term, m.n_fluid, self.nbr_count, self.nbr_index, self.sph, self.dt, self._box_lo, self._box_hi, self._box_axes],
+                          self.cg.x, self.p_term, m.n_fluid, self.nbr_count, self.nbr_index, self.sph, self.dt,
+                          self._box_lo, self._box_hi, self._box_axes],
                   outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
                            state_out.particle_p])
 

@@ -65,11 +65,11 @@ class RowLauncher:
         return [(bounds[c], bounds[c + 1] - bounds[c]) for c in range(k)]
 
     def launch(self, kernel, n: int, inputs: Sequence, outputs: Sequence = (), *, split: int | None = None,
-               counter: wp.array | None = None, fold: int = FOLD_SUM) -> int:
+               counter: wp.array | None = None, fold: int = FOLD_SUM) -> None:
         """Launch ``kernel`` over rows [0, n) (see :meth:`chunks` for ``split``). ``counter``: a (1,)
         int32 run counter the kernel updates with ``atomic_*`` (its last output, after ``outputs``;
         the kernel takes its slot after the offset): each chunk counts in a slot of its own, folded
-        into ``counter[0]`` by ``fold`` (FOLD_SUM or FOLD_MAX) afterwards. Returns the chunk count."""
+        into ``counter[0]`` by ``fold`` (FOLD_SUM or FOLD_MAX) afterwards."""
         parts = self.chunks(n, split) if self._pool is not None else [(0, n)]
         slots = counter if (counter is None or len(parts) == 1) else self._counter_slots()
 
@@ -81,14 +81,13 @@ class RowLauncher:
 
         if len(parts) == 1:
             run(0)
-            return 1
+            return
         futures = [self._pool.submit(run, c) for c in range(1, len(parts))]
         run(0)
         for f in futures:
             f.result()
         if counter is not None:
             wp.launch(fold_counters, dim=1, inputs=[slots, len(parts), fold], outputs=[counter], device=self.device)
-        return len(parts)
 
     def _counter_slots(self) -> wp.array:
         if self._slots is None:
