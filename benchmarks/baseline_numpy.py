@@ -43,7 +43,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
-from warp_isph.config import FORCE_DT_FACTOR, NEIGHBOUR_SKIN, VISCOUS_DT_FACTOR, relaxation_step, scheme
+from warp_isph.config import FORCE_DT_FACTOR, NEIGHBOUR_SKIN, VISCOUS_DT_FACTOR, density_weight, relaxation_step, scheme
 from warp_isph.kernels.step import WALL_CONTACT_Q
 from warp_isph.free_surface import DIVERGENCE_SURFACE_THRESHOLD
 from warp_isph.sph import lattice_neighbours
@@ -188,9 +188,8 @@ class BaselineISPH:
         self.side_damping = float(cfg.side_wall_damping)
         src = sch.ppe_source
         self.w_div = 0.0 if src == "density" else 1.0
-        # the density term removes density_relaxation of the error per step (the trapezoidal
-        # position update moves a particle by dt^2 grad p / (2 rho)), as SolverISPH
-        self.w_rho = 1.0 if src == "density" else 2.0 * sch.density_relaxation
+        self.scheme = sch
+        self.steps = 0          # steps taken (the density term's weight ramps in, as SolverISPH)
         self.dt_rho = 0.0       # the density term's step, a running mean (as SolverISPH)
         self.rho_near = 0.0 if sch.one_sided_near_surface and src != "density" else 1.0
         self.tol = cfg.ppe_tolerance
@@ -265,6 +264,8 @@ class BaselineISPH:
     def step(self, state: dict, dt: float) -> dict:
         out = {}
         self.dt_rho = relaxation_step(self.dt_rho, dt)
+        self.w_rho = density_weight(self.scheme, self.steps)
+        self.steps += 1
         ctx = {"state": state, "dt": float(dt), "dt_rho": self.dt_rho, "out": out}
         for name in PHASES:
             t0 = time.perf_counter()

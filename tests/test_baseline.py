@@ -70,12 +70,26 @@ def _rel_l2(a, b):
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
+def _rim_ties(solver):
+    """Wall particles whose nearest liquid lies at the support's rim, |q - 2| < 1e-5: the lattice
+    has pairs at exactly 2 h, and whether such a wall has liquid contact is decided by the
+    rounding of float32 (Warp) or float64 (the baseline) positions. Their PPE weight is ~0."""
+    nf = solver.model.n_fluid
+    xs = solver.x_star.numpy().astype(np.float64)
+    ties = np.zeros(len(xs), dtype=bool)
+    for w in range(nf, len(xs)):
+        q = np.min(np.linalg.norm(xs[:nf] - xs[w], axis=1)) / solver.model.h
+        ties[w] = abs(q - 2.0) < 1e-5
+    return ties
+
+
 def _check_step(solver, sa, bs, base, iterations=True):
-    pw = sa.particle_p.numpy().astype(np.float64)
-    pb = bs["p"]
+    keep = ~_rim_ties(solver)
+    pw = sa.particle_p.numpy().astype(np.float64)[keep]
+    pb = bs["p"][keep]
     assert np.linalg.norm(pb) > 0.0
     assert _rel_l2(pw, pb) < REL_TOL
-    np.testing.assert_array_equal(solver.dirichlet.numpy(), base.last["dirichlet"])
+    np.testing.assert_array_equal(solver.dirichlet.numpy()[keep], base.last["dirichlet"][keep])
     if iterations:
         assert abs(solver.cg.stats()["last_iterations"] - base.last["cg_iterations"]) <= 1
     np.testing.assert_allclose(sa.particle_x.numpy(), bs["x"], rtol=0, atol=1e-5 * base.dx)

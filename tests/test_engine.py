@@ -61,6 +61,21 @@ def test_hydrostatic_vertical_force_is_minus_weight(still_2d):
     assert abs(np.mean(fz) / -weight - 1.0) < 0.01
 
 
+def test_still_water_settles_below_one_percent_of_the_wave_speed():
+    """Still water at 5 mm (10 particles over 0.05 m) settles: from 3 s to 4 s the fastest
+    particle stays below 1 % of sqrt(g d) (spurious velocities are load noise in every coupled
+    run). Measured: 0.3-0.7 %; with the density term at 5 % (the previous default) 3.4-5.2 %,
+    neither growing nor decaying (validation/still_water.py runs 30 s at 5 and 2.5 mm)."""
+    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.005, viscosity=1e-4).fill(0.05).finalize("cpu")
+    sim = Simulation.from_model(model, SolverConfig())
+    peak = 0.0
+    sim.advance(3.0)
+    for k in range(31, 41):
+        sim.advance(0.1 * k)
+        peak = max(peak, float(np.max(np.linalg.norm(sim.state.particle_v.numpy()[:model.n_fluid], axis=1))))
+    assert peak < 0.01 * np.sqrt(G * 0.05)
+
+
 def test_no_particle_inside_a_wall_and_surface_flags_on_top(still_2d):
     model, solver, state, _ = still_2d
     nf = model.n_fluid

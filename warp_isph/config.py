@@ -19,6 +19,8 @@ PRECONDITIONERS = ("jacobi", "sgs")
 # weight of the newest step in the running mean of the step that the PPE's density
 # term divides by (an exponential mean over about 1 / 0.2 = 5 steps)
 RELAXATION_STEP_WEIGHT = 0.2
+# the PPE's density term reaches its full weight after this many steps (density_weight)
+DENSITY_RAMP_STEPS = 20
 # time-step limits besides the Courant number: viscous, eq. (26): dt <= 0.1 l0^2 / nu;
 # body force: dt <= 0.1 sqrt(h / |f|max)
 VISCOUS_DT_FACTOR = 0.1
@@ -50,7 +52,8 @@ class Scheme:
             2007; Asai et al. 2012); ``"density"``: the seed's eq. (10).
         density_relaxation: the fraction of the summation-density error the
             density term removes per step (its coefficient accounts for the
-            position update moving a particle by dt^2 grad p / (2 rho)).
+            position update moving a particle by dt^2 grad p / (2 rho));
+            reached after DENSITY_RAMP_STEPS steps (:func:`density_weight`).
         free_surface: ``"divergence"`` (div r < 0.75 d, Lee et al. 2008) or
             ``"density"`` (rho*/rho0 below the flat-lattice value halfway
             between the top and second layers, the seed's criterion).
@@ -87,7 +90,7 @@ class Scheme:
 
 SCHEMES: dict[str, Scheme] = {
     "default": Scheme(name="default", kernel="wendland", h_factor=2.0, wall_rows="neumann",
-                      ppe_source="mixed", density_relaxation=0.05, free_surface="divergence",
+                      ppe_source="mixed", density_relaxation=0.2, free_surface="divergence",
                       predictor_theta=0.5, one_sided_near_surface=False, liquid_suction=False, shifting=2.0),
     "seed": Scheme(name="seed", kernel="cubic", h_factor=1.7, wall_rows="seed", ppe_source="mixed",
                    density_relaxation=0.05, free_surface="density", predictor_theta=1.0, one_sided_near_surface=True,
@@ -104,6 +107,22 @@ def scheme(name: str) -> Scheme:
     if name not in SCHEMES:
         raise CaseError(f"scheme = {name!r} is not known; allowed: {', '.join(SCHEMES)}")
     return SCHEMES[name]
+
+
+def density_weight(sch: Scheme, steps: int) -> float:
+    """The weight of the PPE's density term in the step after ``steps`` steps [-].
+
+    The seed's density source: 1. The mixed source: 2 x density_relaxation (the
+    trapezoidal position update moves a particle by dt^2 grad p / (2 rho)), ramped in
+    linearly over the first DENSITY_RAMP_STEPS steps. The initial lattice is not the
+    scheme's discrete rest state: the rows under the free surface have a summation
+    density cut by the surface, the rows on the floor see the liquid's predicted fall
+    of theta g dt^2, and the full weight would move them within the first step (the
+    loads of still water at t = 0 read 5 % over the weight at 5 mm with 0.2 at once).
+    """
+    if sch.ppe_source == "density":
+        return 1.0
+    return 2.0 * sch.density_relaxation * min(1.0, (steps + 1) / DENSITY_RAMP_STEPS)
 
 
 def relaxation_step(previous: float, dt: float) -> float:

@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
-from .config import NEIGHBOUR_SKIN, SolverConfig, relaxation_step, scheme
+from .config import NEIGHBOUR_SKIN, SolverConfig, density_weight, relaxation_step, scheme
 from .errors import CaseError
 from .free_surface import surface_thresholds
 from .memory import check_fits
@@ -108,9 +108,6 @@ class SolverISPH:
         self.p_dir = z(float)
         self._r_top, self._r_second = lattice_surface_ratios(model.kernel, model.dim, h, dx)
         self._w_div = 0.0 if sch.ppe_source == "density" else 1.0
-        # the density term removes density_relaxation of the error per step: the trapezoidal
-        # position update moves a particle by dt^2 grad p / (2 rho), hence the factor 2
-        self._w_rho = 1.0 if sch.ppe_source == "density" else 2.0 * sch.density_relaxation
         self._rho_near = 0.0 if sch.one_sided_near_surface and sch.ppe_source != "density" else 1.0
         self._wall_neumann = int(sch.wall_rows == "neumann")
         # a wall particle's liquid contact: a fluid particle within this many h (Neumann rows couple a
@@ -163,6 +160,7 @@ class SolverISPH:
             self._w_dx = float(kernel_values(model.kernel, [dx], h, model.dim)[0])
         self.steps = 0              # steps this solver has taken (a statistic; the state counts its own)
         self._dt_rho = 0.0          # this step's density-term time scale (from the state, _neighbours)
+        self._w_rho = 0.0           # and its weight (density_weight)
         self._dt = 0.0              # this step's dt
         # tank box for the wall-crossing safeguard: the wall surfaces, 0.1 spacing inside
         L3 = model.tank.lengths3()
@@ -247,6 +245,7 @@ class SolverISPH:
         scale = time_scale(dt, state_in.stable_dt)
         # the density term's step: a running mean of the time scale (docs/METHOD_NOTES.md)
         self._dt_rho = relaxation_step(state_in.relaxation_dt, scale)
+        self._w_rho = density_weight(self.scheme, state_in.steps)
         wp.launch(KS.set_scalar, dim=1, inputs=[float(dt)], outputs=[self.dt], device=self.device)
         wp.launch(KS.set_scalar, dim=1, inputs=[scale], outputs=[self.dt_scale], device=self.device)
         self.build_neighbours(state_in.particle_x)
