@@ -3,11 +3,13 @@
 The built-in ``hydrostatic`` case (tank 0.1 m x 0.065 m, depth d = 0.05 m,
 nu = 1e-4 m^2/s) at rest for ``--end`` seconds (default 30). Every 0.1 s: the
 fastest fluid particle's speed and the vertical force on the tank. After the
-first 2 s of settling: the median and the peak of that speed against
-sqrt(g d), and the drift of the vertical force (its mean over the last 2 s
-against its mean over 1-3 s). Targets: the peak below 1 % of sqrt(g d) at 5 mm
-and falling with the spacing; the drift below 0.1 %. Spurious velocities are
-load noise in every coupled run.
+first 3 s of settling (the lattice the run starts from is not the scheme's
+discrete rest state; at 5 mm its start-up motion has died out by about 3 s):
+the median and the peak of that speed against sqrt(g d) and the time of the
+peak, and the drift of the vertical force (its mean over the last 2 s against
+its mean over the 2 s after settling). Targets: the peak below 1 % of
+sqrt(g d) at 5 mm and falling with the spacing; the drift below 0.1 %.
+Spurious velocities are load noise in every coupled run.
 
     python validation/still_water.py [--spacings 0.005,0.0025] [--end 30]
 
@@ -28,7 +30,7 @@ from warp_isph.runner import Simulation
 
 G = 9.81
 SAMPLE = 0.1        # [s]
-SETTLE = 2.0        # [s]
+SETTLE = 3.0        # [s]
 
 
 def still_water(spacing: float, end: float) -> dict:
@@ -47,11 +49,12 @@ def still_water(spacing: float, end: float) -> dict:
     t, vmax, fz = np.array(t), np.array(vmax), np.array(fz)
     c = math.sqrt(G * d)
     late = t > SETTLE
-    early_fz = np.mean(fz[(t > 1.0) & (t < 3.0)])
+    early_fz = np.mean(fz[(t > SETTLE) & (t < SETTLE + 2.0)])
     drift = float(np.mean(fz[t > end - 2.0]) / early_fz - 1.0)
     out = {"spacing_m": spacing, "fluid_particles": nf, "steps": sim.steps, "sqrt_g_d_m_s": c,
            "speed_peak_m_s": float(vmax[late].max()), "speed_median_m_s": float(np.median(vmax[late])),
            "speed_peak_over_sqrt_gd": float(vmax[late].max() / c),
+           "speed_peak_time_s": float(t[late][np.argmax(vmax[late])]),
            "speed_median_over_sqrt_gd": float(np.median(vmax[late]) / c),
            "speed_peak_last_5s_m_s": float(vmax[t > end - 5.0].max()),
            "vertical_force_drift": drift, "weight_N_per_m": sim.model.liquid_mass * G,
