@@ -43,7 +43,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="write DIR/checkpoint.npz every SECONDS of simulated time (Ctrl-C and SIGTERM "
                         "always write one); continue with warp-isph resume DIR")
     r.add_argument("--no-movie", action="store_true",
-                   help="no DIR/animation.gif (written by default when matplotlib is installed)")
+                   help="no DIR/animation.mp4 (.gif without imageio-ffmpeg; written by default when "
+                        "matplotlib is installed)")
     r.add_argument("--overwrite", action="store_true",
                    help="start again in a folder that holds an unfinished run's checkpoint (it is deleted)")
     r.add_argument("--threads", type=int, default=None, metavar="N",
@@ -183,9 +184,9 @@ def _cmd_run(args) -> int:
         writers.append(_usd_writer(Path(args.usd) if args.usd else out / "animation.usdc", args.usd_color,
                                    args.usd_fps))
     if not args.no_movie and _has_matplotlib():
-        from .movie import MovieWriter
+        from .movie import MovieWriter, movie_name
 
-        writers.append(MovieWriter(out / "animation.gif", rho=case.data["fluid"]["density"],
+        writers.append(MovieWriter(out / movie_name(), rho=case.data["fluid"]["density"],
                                    gravity=case.data["gravity"]))
     summary = run_case(case, out, device=device, writers=writers,
                        progress=None if not args.no_progress else False, checkpoint_every=every)

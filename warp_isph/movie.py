@@ -1,4 +1,4 @@
-"""``animation.gif``: a movie of a run beside its report (a :class:`~warp_isph.frames.FrameWriter`).
+"""``animation.mp4`` (or ``.gif``): a movie of a run beside its report (a :class:`~warp_isph.frames.FrameWriter`).
 
 The liquid's particles in earth axes (the tank moving with its motion), coloured by pressure
 on a fixed scale from 0 to rho g H (H the tank height; the colour bar says so), the tank's wall
@@ -6,7 +6,9 @@ particles in grey, and the force of the liquid on the tank advancing beside it. 
 drawn in their plane; 3D tanks from the side (the x-z plane, looking along +y). At most
 ``max_frames`` frames (the output frames subsampled evenly) at ``fps`` frames per second, so a
 movie costs a few per cent of the run; drawn with matplotlib (blitting the moving artists over
-the axes drawn once) and written as a GIF with Pillow.
+the axes drawn once) and written as H.264 MP4 (yuv420p, which every player reads) through
+imageio-ffmpeg (the ``report`` extra: it brings its own ffmpeg), or as a GIF with Pillow where
+that encoder is not installed (:func:`movie_name`).
 """
 
 from __future__ import annotations
@@ -26,10 +28,19 @@ FPS = 10
 DPI = 64
 
 
+def movie_name() -> str:
+    """``animation.mp4`` where imageio-ffmpeg is installed, else ``animation.gif``."""
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        return "animation.gif"
+    return "animation.mp4"
+
+
 class MovieWriter:
-    """Collects subsampled frames during a run and writes the GIF when closed (also after a failure:
-    the frames so far). path: the movie's path; rho: liquid density [kg/m^3] and gravity [m/s^2]
-    for the colour scale."""
+    """Collects subsampled frames during a run and writes the movie when closed (also after a
+    failure: the frames so far). path: the movie's path, ``.mp4`` (imageio-ffmpeg) or ``.gif``;
+    rho: liquid density [kg/m^3] and gravity [m/s^2] for the colour scale."""
 
     def __init__(self, path: str | Path, rho: float = 1000.0, gravity: float = 9.81, max_frames: int = MAX_FRAMES,
                  fps: int = FPS):
@@ -139,11 +150,28 @@ class MovieWriter:
             canvas.restore_region(background)
             for art in moving:
                 fig.draw_artist(art)
-            rgb = np.asarray(canvas.buffer_rgba())[..., :3]
-            images.append(Image.fromarray(rgb).quantize(colors=255, method=Image.Quantize.FASTOCTREE))
+            images.append(np.array(np.asarray(canvas.buffer_rgba())[..., :3]))
         plt.close(fig)
         try:
-            images[0].save(self.path, save_all=True, append_images=images[1:], duration=int(1000 / self.fps),
-                           loop=0)
-        except (OSError, ValueError) as exc:
+            if self.path.suffix.lower() == ".mp4":
+                self._write_mp4(images)
+            else:
+                gif = [Image.fromarray(rgb).quantize(colors=255, method=Image.Quantize.FASTOCTREE) for rgb in images]
+                gif[0].save(self.path, save_all=True, append_images=gif[1:], duration=int(1000 / self.fps), loop=0)
+        except (OSError, ValueError, RuntimeError) as exc:
             log.warning("could not write %s: %s", self.path, exc)
+
+    def _write_mp4(self, images: list[np.ndarray]) -> None:
+        """H.264, yuv420p (even width and height: the last row or column is dropped if odd)."""
+        import imageio_ffmpeg
+
+        h, w = (d - d % 2 for d in images[0].shape[:2])
+        out = imageio_ffmpeg.write_frames(str(self.path), (w, h), fps=self.fps, codec="libx264",
+                                          pix_fmt_out="yuv420p", quality=7, macro_block_size=2,
+                                          ffmpeg_log_level="error")
+        out.send(None)
+        try:
+            for rgb in images:
+                out.send(np.ascontiguousarray(rgb[:h, :w]).tobytes())
+        finally:
+            out.close()

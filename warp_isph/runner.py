@@ -46,7 +46,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 _CSV_NAMES = ("loads.csv", "probes.csv")
-STALE_OUTPUTS = ("report.png", "animation.gif", "animation.usdc", "animation.usda", "animation.usd")
+STALE_OUTPUTS = ("report.png", "animation.mp4", "animation.gif", "animation.usdc", "animation.usda", "animation.usd")
 LONG_RUN_STEPS = 1.0e6           # a run estimated to need more steps than this is warned about up front
 
 
