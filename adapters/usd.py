@@ -1,17 +1,11 @@
 """USD export of warp_isph runs: a sloshing animation that any USD viewer opens.
 
-Needs ``usd-core`` (``pip install warp-isph[usd]``); a missing ``pxr`` raises
-:class:`UsdUnavailableError` (an ``ImportError``) that says what to install.
-:class:`UsdWriter` is a :class:`warp_isph.frames.FrameWriter`: ``open(info)``
-once, ``write(frame)`` per output frame, ``close()`` once (idempotent; also
-after an error or Ctrl-C). Every frame is saved as it is written, so the stage
-on disk is valid between frames; ``close()`` writes the time range and run
-status and compacts the ``.usdc`` files. The stage's layout (prims,
-attributes, units, value clips for long runs) and how viewers open it are in
-``docs/USD.md``; the writer's parts are :mod:`.usd_scene` (static prims,
-colours, metadata) and :mod:`.usd_clips` (value-clip layers);
-:func:`check_stage` and :func:`render_frame_png` (:mod:`.usd_check`) read a
-stage back (``warp-isph usd-check``).
+Needs ``usd-core`` (``pip install warp-isph[usd]``; without ``pxr``: :class:`UsdUnavailableError`).
+:class:`UsdWriter` is a :class:`warp_isph.frames.FrameWriter` (``open``, ``write`` per frame,
+``close``, idempotent) that saves every frame as it is written. The stage's layout is in
+``docs/USD.md``; the parts: :mod:`.usd_scene` (static prims, colours, metadata),
+:mod:`.usd_clips` (value-clip layers), :mod:`.usd_surface` (the free-surface mesh) and
+:mod:`.usd_check` (:func:`check_stage`, :func:`render_frame_png`: reading a stage back).
 """
 
 from __future__ import annotations
@@ -26,10 +20,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .usd_clips import ClipLayers
+from .usd_surface import FreeSurfacePrim
 from .usd_scene import (ARROW_PRIM, CLIP_ROOT, DEFAULT_CHUNK_FRAMES, DEFAULT_FILENAME, FLUID_PRIM,  # noqa: F401
-                        TEXT_CHUNK_FRAMES,
-                        FORMAT_VERSION, FRAME_DOC, PALETTE_SIZE, TANK_PRIM, UNITS, WALLS_PRIM, _EXTENSIONS,
-                        StagePrims, UsdUnavailableError, _bind_preview_material, _extent, _palette, _plain,
+                        TEXT_CHUNK_FRAMES, FORMAT_VERSION, FRAME_DOC, PALETTE_SIZE, TANK_PRIM, UNITS, WALLS_PRIM,
+                        _EXTENSIONS, StagePrims, UsdUnavailableError, _bind_preview_material, _extent, _palette, _plain,
                         _pxr, _quat_from_matrix, _tank_surface)
 
 if TYPE_CHECKING:
@@ -38,7 +32,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 
-class UsdWriter(StagePrims, ClipLayers):
+class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
     """Streams a run to a USD stage (see the module docstring for the layout).
 
     Args:
@@ -68,6 +62,8 @@ class UsdWriter(StagePrims, ClipLayers):
         playback_fps: the stage's framesPerSecond (viewers' playback rate, e.g. 24); None =
             timeCodesPerSecond. timeCodesPerSecond stays the output frames per simulated second,
             so a stage second is a simulated second.
+        surface: also write the free surface as a mesh per frame, ``/World/Tank/FreeSurface``
+            (:mod:`.usd_surface`).
 
     Raises:
         UsdUnavailableError: usd-core is not installed.
@@ -80,7 +76,7 @@ class UsdWriter(StagePrims, ClipLayers):
                  *, clips: bool | None = None, walls: str = "both", force_arrow: bool = True,
                  arrow_scale: float | None = None, color_by: str | None = None,
                  color_range: tuple[float, float] | None = None, flush_every: int = 1, compact: bool = True,
-                 playback_fps: float | None = None) -> None:
+                 playback_fps: float | None = None, surface: bool = False) -> None:
         _pxr()
         self.path = Path(path).absolute()
         ext = self.path.suffix.lower()
@@ -113,12 +109,11 @@ class UsdWriter(StagePrims, ClipLayers):
         if playback_fps is not None and not (playback_fps > 0 and math.isfinite(playback_fps)):
             raise ValueError(f"playback_fps = {playback_fps}: must be a positive number of frames per second")
         self.playback_fps = playback_fps
+        self.surface = bool(surface)
         self.compact = bool(compact) and ext != ".usda"
         self.clip_dir = self.path.with_name(self.path.stem + "_clips")
-        self._opened = False
-        self._closed = False
+        self._opened = self._closed = self.use_clips = False
         self.frames_written = 0
-        self.use_clips = False
 
     # context manager, for use outside the run loop
     def __enter__(self) -> UsdWriter:
@@ -188,6 +183,8 @@ class UsdWriter(StagePrims, ClipLayers):
         self._define_fluid(stage, info)
         if self.force_arrow:
             self._define_arrow(stage, info)
+        if self.surface:
+            self._define_free_surface(stage, info)
         self._write_layer_metadata(status="running")
 
         # run state
@@ -285,6 +282,8 @@ class UsdWriter(StagePrims, ClipLayers):
             ap = self._arrow_points(force)
             values += [("/ForceArrow", "points", Vt.Vec3fArray.FromNumpy(ap)),
                        ("/ForceArrow", "extent", Vt.Vec3fArray.FromNumpy(_extent(ap, 0.25 * self._info.spacing)))]
+        if self.surface:
+            values += self._free_surface_values(frame)
 
         # the pose: static until it differs from the first one
         start_moving = False

@@ -49,6 +49,8 @@ class ClipLayers:
             out += [("/ForceArrow", "points", T.Point3fArray, False), ("/ForceArrow", "extent", T.Float3Array, False)]
         if self._moving:
             out += [("", "xformOp:translate", T.Double3, False), ("", "xformOp:orient", T.Quatd, False)]
+        if self.surface:
+            out += self._free_surface_attributes()
         return out
 
     def _declare(self, layer, root: str) -> None:

@@ -362,7 +362,7 @@ class StagePrims:
 
     def _default_arrow_scale(self, frame) -> float:
         info = self._info
-        g = float((info.extra or {}).get("gravity", 9.81))
+        g = float((info.extra or {}).get("gravity", 9.81)) or 9.81     # no gravity: the scale of g
         rho = float(np.nanmean(frame.density)) if len(frame.density) else 1000.0
         if not math.isfinite(rho) or rho <= 0:
             rho = 1000.0
@@ -371,7 +371,7 @@ class StagePrims:
 
     def _default_color_range(self, frame) -> tuple[float, float]:
         info = self._info
-        g = float((info.extra or {}).get("gravity", 9.81))
+        g = float((info.extra or {}).get("gravity", 9.81)) or 9.81     # no gravity: the scale of g
         rho = float(np.nanmean(frame.density)) if len(frame.density) else 1000.0
         if not math.isfinite(rho) or rho <= 0:
             rho = 1000.0

@@ -39,6 +39,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="colour the USD fluid by pressure (0 to rho g H, viridis; default) or not")
     r.add_argument("--usd-fps", type=float, default=24.0,
                    help="the stage's playback frames per second (default 24; a stage second is a simulated one)")
+    r.add_argument("--usd-surface", action="store_true",
+                   help="also write the free surface as a mesh per frame (/World/Tank/FreeSurface)")
     r.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
                    help="write DIR/checkpoint.npz every SECONDS of simulated time (Ctrl-C and SIGTERM "
                         "always write one); continue with warp-isph resume DIR")
@@ -136,12 +138,12 @@ def _out_dir(path: Path) -> Path:
     return path
 
 
-def _usd_writer(path: Path, color: str = "pressure", fps: float = 24.0):
+def _usd_writer(path: Path, color: str = "pressure", fps: float = 24.0, surface: bool = False):
     try:
         from warp_isph.adapters.usd import UsdWriter
 
         # pxr is imported here: a missing usd-core raises ImportError
-        return UsdWriter(path, color_by=None if color == "none" else color, playback_fps=fps)
+        return UsdWriter(path, color_by=None if color == "none" else color, playback_fps=fps, surface=surface)
     except ImportError as exc:
         raise CaseError(f"--usd: {exc}; allowed: install usd-core (pip install warp-isph[usd])") from None
 
@@ -182,7 +184,7 @@ def _cmd_run(args) -> int:
     writers = []
     if args.usd is not None:
         writers.append(_usd_writer(Path(args.usd) if args.usd else out / "animation.usdc", args.usd_color,
-                                   args.usd_fps))
+                                   args.usd_fps, args.usd_surface))
     if not args.no_movie and _has_matplotlib():
         from .movie import MovieWriter, movie_name
 

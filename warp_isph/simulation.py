@@ -321,4 +321,6 @@ class Simulation(Snapshots):
                        spacing=m.spacing, n_fluid=m.n_fluid, n_wall=m.n_wall, tank_size=tuple(m.tank.size),
                        reference_point=tuple(m.tank.reference_point), output_interval=output_interval,
                        wall_positions=m.initial_x[m.n_fluid:].copy(),
-                       end_time=self.case.data["numerics"]["end_time"])
+                       end_time=self.case.data["numerics"]["end_time"],
+                       extra={"gravity": float(abs(self.case.data["gravity"])),
+                              "still_water_level": float(m.still_water_level)})
