@@ -11,7 +11,8 @@ fluid/wall distinction (that is the solver's business, see
 :func:`warp_isph.kernels.sph.kernel_grad`; V_j = m_j / rho_j is the
 particle volume.
 
-Equation numbers are those of ``METHOD.md`` (the seed paper).
+Equation numbers are those of the seed paper (Hosseini Amin & Taghizadeh Manzari, "Simulation of
+sloshing in a semi-filled container using the SPH method"), which follows Shao & Lo (2003).
 """
 
 import warp as wp
