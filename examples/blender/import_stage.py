@@ -1,0 +1,105 @@
+"""Open a warp_isph USD stage in Blender, ready to play and render.
+
+Blender's USD importer (checked with 4.5) brings the fluid in as an animated point cloud with its
+``pressure``, ``density``, ``freeSurface`` and ``displayColor`` attributes, the free-surface mesh
+(``--usd-surface``) and the tank shell with their materials, and the force arrow; it leaves the
+wall particles out (purpose guide). It does not apply the fluid's bound material to the point
+cloud, and it maps one time code to one frame. This script, after the import:
+
+- gives the point cloud a material whose colour reads ``displayColor`` (pressure, viridis);
+- remaps time so that the scene plays at 24 frames per second in real time (a Blender second is
+  a simulated second: Time Stretching from the stage's time codes per second to 24);
+- adds a camera framing the tank and a sun, and renders one frame to a PNG if asked.
+
+Run with Blender (``blender --background --python import_stage.py -- STAGE [--png OUT.png]
+[--time SECONDS]``) or with the ``bpy`` module (``python import_stage.py STAGE ...``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+
+def colour_material(bpy, name: str = "FluidDisplayColor"):
+    """A Principled BSDF whose base colour is the ``displayColor`` attribute."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    bsdf = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_name = "displayColor"
+    links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 0.6
+    return mat
+
+
+def frame_camera(bpy, objects) -> None:
+    """A camera looking at the tank from the front (-y) and above, and a sun."""
+    from mathutils import Vector
+
+    lo = Vector((math.inf,) * 3)
+    hi = Vector((-math.inf,) * 3)
+    for ob in objects:
+        for corner in ob.bound_box:
+            p = ob.matrix_world @ Vector(corner)
+            lo = Vector(map(min, lo, p))
+            hi = Vector(map(max, hi, p))
+    centre, size = (lo + hi) / 2, max((hi - lo).x, (hi - lo).z, 1e-3)
+    scene = bpy.context.scene
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    cam.location = centre + Vector((0.35 * size, -1.6 * size, 0.6 * size))
+    cam.rotation_euler = (centre - cam.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.rotation_euler = (0.7, 0.2, 0.4)
+    scene.collection.objects.link(sun)
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("World")
+    scene.world.color = (0.8, 0.8, 0.8)
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("stage")
+    p.add_argument("--png", default=None, help="render one frame to this PNG (Cycles, CPU)")
+    p.add_argument("--time", type=float, default=None, help="simulated time of the rendered frame [s] (default: the end)")
+    p.add_argument("--samples", type=int, default=16)
+    args = p.parse_args(argv)
+    import bpy
+    from pxr import Usd
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.usd_import(filepath=args.stage)
+    scene = bpy.context.scene
+    tcps = Usd.Stage.Open(args.stage).GetTimeCodesPerSecond()
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    scene.render.frame_map_old, scene.render.frame_map_new = int(round(tcps)), 24
+    scene.frame_end = int(math.ceil(scene.frame_end * 24.0 / tcps))
+    mat = colour_material(bpy)
+    shown = []
+    for ob in bpy.data.objects:
+        if ob.type == "POINTCLOUD":
+            ob.data.materials.clear()
+            ob.data.materials.append(mat)
+        if ob.type in ("POINTCLOUD", "MESH"):
+            shown.append(ob)
+    print(f"imported {args.stage}: {', '.join(f'{o.name} ({o.type})' for o in shown)}; "
+          f"{tcps:g} time codes per simulated second played at 24 fps in real time, frames 0-{scene.frame_end}")
+    if args.png:
+        frame_camera(bpy, shown)
+        scene.frame_set(scene.frame_end if args.time is None else int(round(args.time * 24.0)))
+        scene.render.engine = "CYCLES"
+        scene.cycles.device, scene.cycles.samples = "CPU", args.samples
+        scene.render.resolution_x, scene.render.resolution_y = 800, 500
+        scene.render.filepath = args.png
+        bpy.ops.render.render(write_still=True)
+        print(f"rendered frame {scene.frame_current} to {args.png}")
+    return 0
+
+
+if __name__ == "__main__":
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    raise SystemExit(main(argv))
