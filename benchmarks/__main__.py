@@ -316,7 +316,7 @@ def solver_digest() -> str:
 
     h = hashlib.sha1()
     pkg = ROOT / "warp_isph"
-    files = [pkg / rel for rel in ("solver_isph.py", "linalg.py", "builder.py", "config.py", "threads.py",
+    files = [pkg / rel for rel in ("solver_isph.py", "pressure_solve.py", "builder.py", "config.py", "threads.py",
                                    "timestep.py")] + sorted((pkg / "kernels").glob("*.py"))
     for f in files:
         if f.exists():

@@ -12,7 +12,8 @@ import warp as wp
 from .config import scheme as _scheme
 from .errors import CaseError
 from .model import Model, Tank
-from .sph import KERNELS, kernel_alpha, kernel_id, lattice_kernel_sum
+from .sph import KERNELS, lattice_kernel_sum
+from .walls import wall_particles, wall_rest_density
 
 log = logging.getLogger(__name__)
 
@@ -154,26 +155,6 @@ class ModelBuilder:
         pts = np.stack([g.ravel() for g in grids], axis=1)
         return self._embed(pts[:, :-1], pts[:, -1])
 
-    def _walls(self) -> np.ndarray:
-        nl = self.layers
-        H = self.tank.height
-        axes = self._horizontal_lattice(extra_layers=nl)
-        nz = whole_cells(H, self.dx)
-        z_in = (np.arange(nz) + 0.5) * self.dx
-        k = np.arange(1, nl + 1) - 0.5
-        z_parts = [-k[::-1] * self.dx, z_in]
-        if self.tank.closed:
-            z_parts.append(nz * self.dx + k * self.dx)   # the roof continues the lattice
-        z_all = np.concatenate(z_parts)
-        grids = np.meshgrid(*axes, z_all, indexing="ij")
-        pts = np.stack([g.ravel() for g in grids], axis=1)
-        inside = (pts[:, -1] > 0.0) & (pts[:, -1] < nz * self.dx)
-        for c, length in enumerate(self.tank.size[:-1]):
-            half = 0.5 * self.dx * whole_cells(length, self.dx)
-            inside &= np.abs(pts[:, c]) < half
-        pts = pts[~inside]
-        return self._embed(pts[:, :-1], pts[:, -1])
-
     def finalize(self, device: wp.DeviceLike = None) -> Model:
         """Make the :class:`Model` on ``device`` (default: Warp's default device).
 
@@ -184,7 +165,7 @@ class ModelBuilder:
         if not self._fluid:
             raise CaseError("the tank holds no liquid: call fill() first")
         fluid = np.concatenate(self._fluid)
-        walls = self._walls()
+        walls = wall_particles(self)
         dim = self.tank.dim
         mass = self.rho0 * self.dx**dim
         rho_ref = mass * lattice_kernel_sum(self.kernel, dim, self.h, self.dx)
@@ -199,7 +180,7 @@ class ModelBuilder:
                 "kernel": self.kernel, "scheme": self.scheme}
         full = self._full_tank()
         rest = np.full(len(fluid) + len(walls), rho_ref, dtype=np.float32)
-        rest[len(fluid):] = self._wall_rest_density(walls, full, mass, dev)
+        rest[len(fluid):] = wall_rest_density(self, walls, full, mass, dev)
         log.info("model: %d fluid + %d wall particles, dx = %g m, h = %g m", len(fluid), len(walls), self.dx, self.h)
         return Model(tank=self.tank, spacing=self.dx, h=self.h, rest_density=self.rho0, viscosity=self.nu,
                      gravity=self.g, particle_mass=mass, rho_ref=rho_ref, n_fluid=len(fluid),
@@ -207,41 +188,3 @@ class ModelBuilder:
                      initial_x=np.concatenate([fluid, walls]), full_tank_x=full,
                      still_water_level=self.still_level, kernel=self.kernel, scheme=self.scheme,
                      rest_density_particles=rest, device=dev, info=info)
-
-    def _wall_rest_density(self, walls: np.ndarray, full: np.ndarray, mass: float, dev) -> np.ndarray:
-        """Summation density of every wall particle in the resting, completely filled tank:
-        over its wall lattice and a fluid lattice filling the whole tank (the outer layers
-        have a cut support, so their rest density is below the liquid's)."""
-        from .kernels import neighbours as KN
-        from .kernels import step as KS
-        from .kernels.types import sph_constants
-
-        pts = np.concatenate([walls, full]).astype(np.float32)
-        n = len(pts)
-        radius = 2.0 * self.h
-        dims = self.tank.lengths3() + 2.0 * (self.layers + 1) * self.dx
-        cells = [max(1, min(256, int(math.ceil(L / radius)))) for L in dims]
-        if self.tank.dim == 2:
-            cells[1 if self.tank.plane == "xz" else 0] = 1
-        ball = (2.0 * self.h / self.dx + 1.0) ** self.tank.dim * 4.0
-        width = int(ball) + 8
-        x = wp.array(pts, dtype=wp.vec3, device=dev)
-        grid = wp.HashGrid(*cells, device=dev)
-        grid.build(x, radius)
-        count = wp.zeros(n, dtype=wp.int32, device=dev)
-        index = wp.zeros((n, width), dtype=wp.int32, device=dev)
-        over = wp.zeros(1, dtype=wp.int32, device=dev)
-        wp.launch(KN.build_neighbour_list, dim=n, inputs=[0, 0, grid.id, x, radius, width],
-                  outputs=[count, index, over], device=dev)
-        if int(over.numpy()[0]):
-            raise RuntimeError("wall rest density: the neighbour list overflowed")
-        rho = wp.zeros(n, dtype=float, device=dev)
-        nfl = wp.zeros(n, dtype=wp.int32, device=dev)
-        div = wp.zeros(n, dtype=float, device=dev)
-        liquid = wp.zeros(n, dtype=float, device=dev)
-        vel = wp.zeros(n, dtype=wp.vec3, device=dev)
-        alpha = kernel_alpha(self.kernel, self.tank.dim, self.h)
-        sph = sph_constants(mass, 1.0, 1.0 / self.h, alpha, kernel_id(self.kernel))
-        wp.launch(KS.density, dim=n, inputs=[0, x, vel, 0, count, index, sph, 2.0],
-                  outputs=[rho, div, nfl, liquid], device=dev)
-        return rho.numpy()[: len(walls)]

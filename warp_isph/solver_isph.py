@@ -31,7 +31,7 @@ from .kernels import shifting as KSH
 from .kernels import step as KS
 from .kernels.loads import LOAD_COLUMNS, wall_loads
 from .loads import Loads
-from .linalg import JacobiPCG, Reducer
+from .pressure_solve import JacobiPCG, Reducer
 from .model import Control, Model, State
 from .timestep import check_step, stable_dt, time_scale
 from .sph import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
@@ -366,7 +366,7 @@ class SolverISPH:
                 "wall_hits": self.wall_hits}
 
     def stats(self) -> dict:
-        """Counters of the run so far: the CG's (:meth:`warp_isph.linalg` stats), neighbour overflow,
+        """Counters of the run so far: the CG's (:mod:`warp_isph.pressure_solve` stats), neighbour overflow,
         wall crossings the safeguard corrected, steps."""
         s = self.cg.stats()
         s["neighbour_overflow"] = int(self.overflow.numpy()[0])
