@@ -33,18 +33,22 @@ MOTION_INPUTS: tuple[str, ...] = DOFS + tuple(f"{d}_vel" for d in DOFS) + tuple(
 """The 18 motion inputs of the co-simulation interfaces: pose, its rates, its accelerations."""
 
 
+_INPUT_INDEX = {name: i for i, name in enumerate(MOTION_INPUTS)}
+
+
 def set_named_inputs(current: np.ndarray, values) -> np.ndarray:
     """A copy of ``current`` (the 18 :data:`MOTION_INPUTS` values) with ``values`` (name -> value)
     set; ValueError, changing nothing, for an unknown name or a non-finite value."""
-    new = np.array(current, dtype=np.float64, copy=True)
+    new = [float(c) for c in current]
     for name, value in values.items():
-        if name not in MOTION_INPUTS:
+        i = _INPUT_INDEX.get(name)
+        if i is None:
             raise ValueError(f"{name!r} is not an input; inputs: {', '.join(MOTION_INPUTS)}")
         v = float(value)
         if not math.isfinite(v):
             raise ValueError(f"input {name} = {v} is not finite")
-        new[MOTION_INPUTS.index(name)] = v
-    return new
+        new[i] = v
+    return np.array(new)
 
 _SNAME_POSE = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 _SNAME_VEC = np.array([1.0, -1.0, -1.0])

@@ -133,6 +133,7 @@ class TankROM:
         self.h = np.array([m["height"] for m in s.modes])
         self._m, self._w, self._zeta, self._h = (list(map(float, a)) for a in (self.m, self.w, self.zeta, self.h))
         self._props: dict[float, list[tuple]] = {}
+        self._last_dt, self._last_props = None, None
         self._x = [0.0] * len(self._m)                 # modal displacements [m]
         self._v = [0.0] * len(self._m)                 # and velocities [m/s]
         self._inputs = np.zeros(len(INPUT_NAMES))
@@ -174,6 +175,8 @@ class TankROM:
 
     def _propagator(self, dt: float) -> list[tuple]:
         """Per mode, the exact step of x'' + 2 zeta w x' + w^2 x = F (F constant) over dt."""
+        if dt == self._last_dt:
+            return self._last_props
         key = round(dt, 15)
         if key not in self._props:
             props = []
@@ -183,7 +186,8 @@ class TankROM:
                 m = (vecs @ np.diag(np.exp(vals * dt)) @ np.linalg.inv(vecs)).real
                 props.append((m[0, 0], m[0, 1], m[1, 0], m[1, 1]))
             self._props[key] = props
-        return self._props[key]
+        self._last_dt, self._last_props = dt, self._props[key]
+        return self._last_props
 
     def loads(self, frame, x: list[float], v: list[float]) -> list[float]:
         """fx, fy, fz [N], mx, my, mz [N m] about the reference point (tank axes), cog_x..z [m] for
@@ -191,29 +195,32 @@ class TankROM:
         s = self.spec
         gt, a, wd = frame
         ax = s.axis
-        forcing = self._forcing(frame)
-
-        def body(z):
-            return [gt[0] - a[0] - wd[1] * z, gt[1] - a[1] + wd[0] * z, gt[2] - a[2]]
-
-        ref = self.ref
-        f0 = [s.rigid_mass * c for c in body(s.rigid_height)]
-        force = list(f0)
-        moment = _cross([-ref[0], -ref[1], s.rigid_height - ref[2]], f0)
-        cog = [0.0, 0.0, s.rigid_mass * s.rigid_height]
-        for mn, hn, wn, zn, fn, xn, vn in zip(self._m, self._h, self._w, self._zeta, forcing, x, v):
-            xdd = fn - 2.0 * zn * wn * vn - wn * wn * xn
-            f = [mn * c for c in body(hn)]
-            f[ax] -= mn * xdd
-            pos = [-ref[0], -ref[1], hn - ref[2]]
-            pos[ax] += xn
-            mo = _cross(pos, f)
-            for i in range(3):
-                force[i] += f[i]
-                moment[i] += mo[i]
-            cog[ax] += mn * xn
-            cog[2] += mn * hn
-        return [*force, *moment, *(c / s.liquid_mass for c in cog)]
+        bx, by, bz = gt[0] - a[0], gt[1] - a[1], gt[2] - a[2]      # the body force at z = 0 ...
+        sx, sy = -wd[1], wd[0]                                     # ... and its change per metre of z
+        rx, ry, rz = (float(c) for c in self.ref)
+        # the rigid part, then each mode: a mass at (0, 0, h) (+ x along the axis), its force
+        # m (body force - x'' e); moments about the reference point (plain floats: microseconds)
+        items = [(s.rigid_mass, s.rigid_height, 0.0, 0.0)]
+        for mn, hn, wn, zn, fn, xn, vn in zip(self._m, self._h, self._w, self._zeta, self._forcing(frame), x, v):
+            items.append((mn, hn, xn, fn - 2.0 * zn * wn * vn - wn * wn * xn))
+        F = [0.0, 0.0, 0.0]
+        M = [0.0, 0.0, 0.0]
+        cog = [0.0, 0.0, 0.0]
+        for m, hgt, xn, xdd in items:
+            f = [m * (bx + sx * hgt), m * (by + sy * hgt), m * bz]
+            f[ax] -= m * xdd
+            p = [-rx, -ry, hgt - rz]
+            p[ax] += xn
+            F[0] += f[0]
+            F[1] += f[1]
+            F[2] += f[2]
+            M[0] += p[1] * f[2] - p[2] * f[1]
+            M[1] += p[2] * f[0] - p[0] * f[2]
+            M[2] += p[0] * f[1] - p[1] * f[0]
+            cog[ax] += m * xn
+            cog[2] += m * hgt
+        ml = s.liquid_mass
+        return [*F, *M, cog[0] / ml, cog[1] / ml, cog[2] / ml]
 
     # -- co-simulation interface ---------------------------------------------------
     def setup(self, start_time: float = 0.0) -> None:
