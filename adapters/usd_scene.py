@@ -92,11 +92,18 @@ _VIRIDIS = np.array([[0.267, 0.005, 0.329], [0.283, 0.141, 0.458], [0.254, 0.265
 PALETTE_SIZE = 64
 
 
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """Linear RGB of sRGB values in [0, 1] (USD colours are linear; sRGB read as linear looks pale)."""
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
 def _palette(size: int = PALETTE_SIZE) -> np.ndarray:
-    """A viridis-like colour ramp (float32, size x 3), low to high."""
+    """A viridis-like colour ramp (float32, size x 3, linear RGB), low to high."""
     s = np.linspace(0.0, 1.0, len(_VIRIDIS))
     u = np.linspace(0.0, 1.0, size)
-    return np.stack([np.interp(u, s, _VIRIDIS[:, c]) for c in range(3)], axis=1).astype(np.float32)
+    srgb = np.stack([np.interp(u, s, _VIRIDIS[:, c]) for c in range(3)], axis=1)
+    return srgb_to_linear(srgb).astype(np.float32)
 
 
 def _plain(value):

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .usd_scene import TANK_PRIM, _bind_preview_material, _extent, _pxr
+from .usd_scene import TANK_PRIM, _bind_preview_material, _extent, _pxr, srgb_to_linear
 
 SURFACE_PRIM = TANK_PRIM + "/FreeSurface"
 RIBBON_WIDTH = 0.1          # a 2D section's surface: extruded over this fraction of the tank length [-]
@@ -25,12 +25,13 @@ _BLUE_WHITE_RED = np.array([[0.23, 0.30, 0.75], [0.87, 0.87, 0.87], [0.71, 0.02,
 
 
 def elevation_colours(z: np.ndarray, level: float, depth: float) -> np.ndarray:
-    """RGB per vertex [0, 1] for heights ``z`` [m]: blue at level - r, white at level, red at
-    level + r, r = ELEVATION_RANGE x depth; clipped beyond."""
+    """Linear RGB per vertex [0, 1] for heights ``z`` [m]: blue at level - r, white at level, red
+    at level + r (sRGB ends, interpolated, then made linear), r = ELEVATION_RANGE x depth; clipped
+    beyond."""
     u = np.clip((np.asarray(z, dtype=np.float64) - level) / (ELEVATION_RANGE * max(depth, 1e-12)), -1.0, 1.0)
     lo = np.where(u < 0.0, 0, 1)
     t = np.where(u < 0.0, u + 1.0, u)[:, None]
-    return ((1.0 - t) * _BLUE_WHITE_RED[lo] + t * _BLUE_WHITE_RED[lo + 1]).astype(np.float32)
+    return srgb_to_linear((1.0 - t) * _BLUE_WHITE_RED[lo] + t * _BLUE_WHITE_RED[lo + 1]).astype(np.float32)
 
 
 class SurfaceExtractor:

@@ -42,7 +42,7 @@ def test_still_water_surface_is_flat_half_a_spacing_above_the_top_layer(size, pl
 
 def test_elevation_colours_run_blue_white_red():
     c = elevation_colours(np.array([0.0, 0.05, 0.1, 1.0]), level=0.05, depth=0.05 / 0.25 * 0.2)
-    assert c[0][2] > c[0][0] and np.allclose(c[1], 0.87) and c[2][0] > c[2][2]
+    assert c[0][2] > c[0][0] and np.allclose(c[1], ((0.87 + 0.055) / 1.055) ** 2.4) and c[2][0] > c[2][2]
     np.testing.assert_allclose(c[3], c[2])          # clipped beyond the range
 
 

@@ -55,10 +55,11 @@ def frame_camera(bpy, objects) -> None:
     scene.camera = cam
     sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
     sun.rotation_euler = (0.7, 0.2, 0.4)
+    sun.data.energy = 3.0
     scene.collection.objects.link(sun)
     if scene.world is None:
         scene.world = bpy.data.worlds.new("World")
-    scene.world.color = (0.8, 0.8, 0.8)
+    scene.world.color = (0.05, 0.05, 0.06)
 
 
 def main(argv: list[str]) -> int:
@@ -67,6 +68,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--png", default=None, help="render one frame to this PNG (Cycles, CPU)")
     p.add_argument("--time", type=float, default=None, help="simulated time of the rendered frame [s] (default: the end)")
     p.add_argument("--samples", type=int, default=16)
+    p.add_argument("--report", default=None, help="write what was imported as JSON to this file")
     args = p.parse_args(argv)
     import bpy
     from pxr import Usd
@@ -88,6 +90,12 @@ def main(argv: list[str]) -> int:
             shown.append(ob)
     print(f"imported {args.stage}: {', '.join(f'{o.name} ({o.type})' for o in shown)}; "
           f"{tcps:g} time codes per simulated second played at 24 fps in real time, frames 0-{scene.frame_end}")
+    report = {"blender": bpy.app.version_string, "fps": scene.render.fps / scene.render.fps_base,
+              "frame_start": scene.frame_start, "frame_end": scene.frame_end,
+              "time_codes_per_second": tcps, "frame_map": [scene.render.frame_map_old, scene.render.frame_map_new],
+              "objects": {o.name: {"type": o.type, "materials": [m.name for m in o.data.materials],
+                                   "attributes": sorted(a.name for a in o.data.attributes if not a.name.startswith("."))}
+                          for o in shown}}
     if args.png:
         frame_camera(bpy, shown)
         scene.frame_set(scene.frame_end if args.time is None else int(round(args.time * 24.0)))
@@ -97,6 +105,12 @@ def main(argv: list[str]) -> int:
         scene.render.filepath = args.png
         bpy.ops.render.render(write_still=True)
         print(f"rendered frame {scene.frame_current} to {args.png}")
+        report["rendered_frame"] = scene.frame_current
+    if args.report:
+        import json
+
+        with open(args.report, "w") as f:
+            json.dump(report, f, indent=2)
     return 0
 
 

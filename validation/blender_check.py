@@ -1,0 +1,98 @@
+"""USD stages in Blender: a 2D and a 3D run imported and rendered, the pictures checked.
+
+Runs the seed case in 2D (2 mm, 0.4 s) and extruded to 3D (0.02 m in y, 4 mm, 0.3 s) with
+``--usd --usd-surface``, imports each stage into Blender with ``examples/blender/import_stage.py``
+(the ``bpy`` module: ``pip install "bpy>=4.4,<5"`` for Python 3.11; a large download, so not a
+CI test), renders its last frame with Cycles and checks: the objects Blender made (the fluid's
+point cloud with its pressure colours and a material, the free-surface mesh, the tank shell, no
+wall particles), the frame count and playback (24 fps, a Blender second a simulated second),
+and the picture (colour present, the liquid visible: viridis pixels on at least 2 % of it).
+Writes validation/results/blender.json and the frames to docs/blender_2d.png, docs/blender_3d.png.
+
+    python validation/blender_check.py
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+import common
+
+from warp_isph import cli
+
+CASES = {
+    "2d": ["numerics.spacing=0.002", "numerics.end_time=0.4"],
+    "3d": ["tank.size=[0.1, 0.02, 0.065]", "numerics.spacing=0.004", "numerics.end_time=0.3",
+           "output.probes=[{name='left', position=[-0.045, 0.0]}, {name='right', position=[0.045, 0.0]}]"],
+}
+HELPER = common.ROOT / "examples" / "blender" / "import_stage.py"
+
+
+def picture(png) -> dict:
+    """Colour statistics of a render: the share of coloured pixels (saturation > 0.25) and of
+    pixels in the viridis family (green-blue-purple: blue or green above red)."""
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=np.float64) / 255.0
+    hi, lo = rgb.max(axis=2), rgb.min(axis=2)
+    sat = np.where(hi > 0, (hi - lo) / np.maximum(hi, 1e-9), 0.0)
+    coloured = sat > 0.25
+    viridis = coloured & (np.maximum(rgb[..., 1], rgb[..., 2]) > rgb[..., 0])
+    return {"coloured_fraction": float(coloured.mean()), "viridis_fraction": float(viridis.mean())}
+
+
+def one(name: str, sets: list[str]) -> dict:
+    out = common.ROOT / "runs" / "validation" / f"blender-{name}"
+    stage = out / "animation.usdc"
+    argv = ["run", "cosine-sloshing", *[a for s in sets + ["output.report=false"] for a in ("--set", s)],
+            "--no-movie", "--usd", str(stage), "--usd-surface", "--out", str(out), "--no-progress", "--overwrite"]
+    assert cli.main(argv) == 0
+    png = common.ROOT / "docs" / f"blender_{name}.png"
+    report = out / "blender.json"
+    proc = subprocess.run([sys.executable, str(HELPER), str(stage), "--png", str(png), "--report", str(report)],
+                          capture_output=True, text=True, timeout=900)
+    if proc.returncode:
+        raise SystemExit(f"error: the Blender import failed ({proc.stderr.strip()[-400:]})")
+    rep = json.loads(report.read_text())
+    objs = rep["objects"]
+    end_time = float(sets[1].split("=")[1]) if name == "2d" else float(sets[2].split("=")[1])
+    pic = picture(png)
+    fluid = objs.get("Fluid", {})
+    checks = {
+        "fluid_point_cloud_with_pressure_colours": fluid.get("type") == "POINTCLOUD"
+        and {"pressure", "displayColor"} <= set(fluid.get("attributes", [])) and bool(fluid.get("materials")),
+        "free_surface_mesh": objs.get("FreeSurface", {}).get("type") == "MESH",
+        "tank_shell": objs.get("Surface", {}).get("type") == "MESH",
+        "no_wall_particles": "Particles" not in objs,
+        "plays_24_fps_in_real_time": rep["fps"] == 24 and rep["frame_map"][1] == 24
+        and abs(rep["frame_map"][0] - rep["time_codes_per_second"]) < 0.5,
+        "frames_cover_the_run": abs(rep["frame_end"] - end_time * 24.0) <= 1.0,
+        "colour_present": pic["coloured_fraction"] > 0.02,
+        "liquid_visible": pic["viridis_fraction"] > 0.02,
+    }
+    print(f"{name}: Blender {rep['blender']}, objects {sorted(objs)}, frames {rep['frame_start']}-{rep['frame_end']}, "
+          f"coloured {100 * pic['coloured_fraction']:.1f} %, viridis {100 * pic['viridis_fraction']:.1f} % -> {png}")
+    return {"case": "cosine-sloshing", "overrides": sets, "blender": rep, "picture": pic, "checks": checks,
+            "png": str(png.relative_to(common.ROOT))}
+
+
+def main() -> int:
+    try:
+        subprocess.run([sys.executable, "-c", "import bpy"], check=True, capture_output=True, timeout=300)
+    except subprocess.CalledProcessError:
+        raise SystemExit('error: bpy is not installed (pip install "bpy>=4.4,<5" for Python 3.11)') from None
+    runs = {name: one(name, sets) for name, sets in CASES.items()}
+    passed = all(all(r["checks"].values()) for r in runs.values())
+    common.write_result("blender", {"frames": "stages in the tank frame, z up; Blender's import of them", "runs": runs,
+                                    "passed": passed})
+    for name, r in runs.items():
+        print(name, r["checks"])
+    return 0 if passed else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
