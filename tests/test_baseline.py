@@ -152,6 +152,7 @@ def test_same_pressures_seed_scheme():
             _check_step(solver, sa, bs, base)
 
 
+@pytest.mark.slow
 def test_same_pressures_3d():
     model, solver, control, base = _pair(tank=(0.06, 0.04, 0.05), fill=0.03)
     for k, sa, bs in _run(model, solver, control, base, 2):
@@ -159,6 +160,7 @@ def test_same_pressures_3d():
             _check_step(solver, sa, bs, base)
 
 
+@pytest.mark.slow
 def test_benchmark_entry_point_smoke(tmp_path):
     """`python -m benchmarks` runs both codes, prints the tables and writes the JSON."""
     import json

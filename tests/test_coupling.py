@@ -92,6 +92,7 @@ def test_snapshot_restore_steps_again_bit_for_bit(model):
     assert tank.snapshot(into=snap) is not snap and tank.snapshot(into=snap).sim is snap.sim   # buffers reused
 
 
+@pytest.mark.slow
 def test_quasi_static_roll_moment(model):
     """The seed tank rolled to 2 deg about its floor centre over 10 first-mode periods (C2 ramp),
     held one more: the roll moment of the liquid about the pivot, earth axes, is that of its

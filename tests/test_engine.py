@@ -61,6 +61,7 @@ def test_hydrostatic_vertical_force_is_minus_weight(still_2d):
     assert abs(np.mean(fz) / -weight - 1.0) < 0.01
 
 
+@pytest.mark.slow
 def test_still_water_settles_below_one_percent_of_the_wave_speed():
     """Still water at 5 mm (10 particles over 0.05 m) settles: from 3 s to 4 s the fastest
     particle stays below 1 % of sqrt(g d) (spurious velocities are load noise in every coupled
@@ -140,6 +141,7 @@ def test_pressure_probe_is_exact_for_a_linear_field(dim):
     assert got["dry"] == 0.0
 
 
+@pytest.mark.slow
 def test_hydrostatic_3d_force():
     # 3D at 4 mm: 15 x 10 particles over the floor, 12 over the depth (at 6 across, the
     # bottom corners' fluid sinks into the corner: too coarse for a 3D corner)
@@ -172,6 +174,7 @@ def seed_coarse():
     return coarse_seed_fit()
 
 
+@pytest.mark.slow
 def test_seed_sloshing_period_and_loss_coarse(seed_coarse):
     """Seed case at 2.5 mm (20 particles over the depth) for three periods, default scheme,
     fitted on cog_x (inviscid: every loss is numerical).
@@ -191,6 +194,7 @@ def test_seed_sloshing_period_and_loss_coarse(seed_coarse):
     assert fit["amplitude"] == pytest.approx(2.0 * 0.005 * 0.1 / (np.pi**2 * 0.05), rel=0.1)
 
 
+@pytest.mark.slow
 def test_seed_scheme_damps_the_sloshing_as_measured():
     """The seed's recipe (numerics.scheme = "seed": cubic spline, seed wall rows,
     r* = r + u* dt) on the same coarse case loses far more than the default: over 5 %/period
@@ -200,6 +204,7 @@ def test_seed_scheme_damps_the_sloshing_as_measured():
     assert fit["loss"] > 0.05
 
 
+@pytest.mark.slow
 def test_side_wall_damping_decays_the_sloshing_at_half_its_rate(seed_coarse):
     """A linear drag -gamma u (numerics.side_wall_damping) on a freely sloshing liquid: the
     energy decays at the rate gamma, the amplitude at gamma / 2, so the amplitude ratio per

@@ -200,6 +200,7 @@ def test_fmpy_matches_python_interface(tank_fmu, case_file):
     assert np.all(np.isfinite(res["fy"])) and np.ptp(res["fy"]) > 0.1
 
 
+@pytest.mark.slow
 def test_quasi_static_sway_through_fmu(tank_fmu):
     """Slow sway acceleration (C2 ramp over 1.25 s = 2 sloshing periods, then held): fy = -(liquid
     mass) x acceleration, in SNAME axes (sway to starboard +, fy to starboard +: the same sign)."""

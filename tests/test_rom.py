@@ -159,6 +159,7 @@ def test_rom_fmu_runs_without_warp_and_equals_the_python_rom(tmp_path):
     np.testing.assert_allclose(got["fy"], fy, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_identification_from_sph_runs_of_the_seed_tank(tmp_path):
     """`warp-isph rom` on the seed case at 5 mm (20 particles across): the first mode's frequency
     within 2 % of linear theory (the 5 mm lattice's own period error is ~0.7 %, the 5 mm release
