@@ -14,7 +14,7 @@ columns 0-2 pressure force, 3-5 viscous force, 6-8 pressure moment,
 import warp as wp
 
 from .types import SphConstants
-from .sph import kernel_grad, kernel_grad_factor
+from .sph import kernel_grad, viscous_coefficient
 
 LOAD_COLUMNS = 16
 
@@ -71,8 +71,7 @@ def wall_loads(
                 r0 = xi - x[j]
                 r2 = wp.dot(r0, r0)
                 s = rho[j] + sph.rho_ref
-                gf = kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
-                coef = 4.0 * sph.mass * nu * s * r2 * gf / (s * s * (r2 + sph.eta2))
+                coef = viscous_coefficient(r2, s, sph.mass, nu, sph.inv_h, sph.alpha, sph.kind, sph.eta2)
                 # force on the fluid particle j is mass * coef * (v_j - 0); the wall gets minus that
                 fv -= sph.mass * coef * v[j]
     arm = xi - ref

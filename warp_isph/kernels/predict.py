@@ -3,7 +3,7 @@
 
 import warp as wp
 
-from .sph import beyond_support, kernel_grad, kernel_grad_factor, pair_density
+from .sph import beyond_support, kernel_grad, pair_density, viscous_coefficient
 from .types import FrameMotion, SphConstants, body_force
 
 
@@ -71,9 +71,7 @@ def predict(
             vj = wp.vec3(0.0, 0.0, 0.0)
             if j < n_fluid:
                 vj = v[j]
-            gf = kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
-            coef = 4.0 * sph.mass * nu * s * r2 * gf / (s * s * (r2 + sph.eta2))
-            a += coef * (vi - vj)
+            a += viscous_coefficient(r2, s, sph.mass, nu, sph.inv_h, sph.alpha, sph.kind, sph.eta2) * (vi - vj)
     acc_visc[i] = a
     # side_damping: the 2D section's front and back walls, a linear drag on the velocity
     # relative to the tank (SolverConfig.side_wall_damping; 0 in 3D and by default)

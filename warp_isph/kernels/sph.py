@@ -117,6 +117,16 @@ def laplacian_weight(rij: wp.vec3, rho_i: float, rho_j: float, m_j: float,
 
 
 @wp.func
+def viscous_coefficient(r2: float, s: float, m_j: float, nu: float, inv_h: float, alpha: float, kind: int,
+                        eta2: float) -> float:
+    """The viscous term (24) of a pair with mu = rho nu: particle i's acceleration from j is
+    coef (u_i - u_j), coef = 4 m_j nu s r^2 F / (s^2 (r^2 + eta^2)), s = rho_i + rho_j,
+    F = (dW/dr) / r (<= 0, so the term pulls u_i towards u_j)."""
+    gf = kernel_grad_factor(r2, inv_h, alpha, kind)
+    return 4.0 * m_j * nu * s * r2 * gf / (s * s * (r2 + eta2))
+
+
+@wp.func
 def pair_density(j: int, n_fluid: int, rho: wp.array(dtype=float), rho_ref: float) -> float:
     """Density of particle j in a pairwise term: its own for fluid, rho_ref for a wall."""
     if j < n_fluid:
