@@ -59,9 +59,10 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
         flush_every: save the open layers every this many frames (1 = every
             frame; 0 = only when a chunk is full and at ``close()``).
         compact: rewrite finished ``.usdc`` layers without dead space.
-        playback_fps: the stage's framesPerSecond (viewers' playback rate, e.g. 24); None =
-            timeCodesPerSecond. timeCodesPerSecond stays the output frames per simulated second,
-            so a stage second is a simulated second.
+        playback_fps: the viewers' playback rate, e.g. 24 [1/s]: framesPerSecond and, unless
+            ``frame_rate`` is given, timeCodesPerSecond too (time code = playback_fps x t, frames
+            between time codes), so that viewers that play one time code per frame (Blender)
+            play in real time. None = timeCodesPerSecond. A stage second is a simulated second.
         surface: also write the free surface as a mesh per frame, ``/World/Tank/FreeSurface``
             (:mod:`.usd_surface`).
 
@@ -137,7 +138,7 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
         pxr = _pxr()
         Sdf, Usd, UsdGeom = pxr.Sdf, pxr.Usd, pxr.UsdGeom
         self._info = info
-        fps = self.frame_rate
+        fps = self.frame_rate if self.frame_rate is not None else self.playback_fps
         if fps is None:
             if not (info.output_interval > 0):
                 raise ValueError(f"RunInfo.output_interval = {info.output_interval}: give frame_rate")

@@ -333,7 +333,8 @@ def test_pressure_colours_and_flattening(tmp_path):
 def test_the_cli_stage_reads_well_in_viewers(tmp_path):
     """`warp-isph run --usd`: the fluid coloured per particle by pressure through a bound
     UsdPreviewSurface, wall particles as guides, 24 fps playback with a stage second a simulated
-    second, and frame 0 with the solved pressure (the initial state's solve)."""
+    second (24 time codes per second: viewers that play one time code per frame play in real time),
+    and frame 0 with the solved pressure (the initial state's solve)."""
     from pxr import Usd, UsdGeom, UsdShade
 
     from warp_isph import cli
@@ -343,7 +344,9 @@ def test_the_cli_stage_reads_well_in_viewers(tmp_path):
                      "--set", "output.report=false", "--no-movie", "--usd", "--out", str(tmp_path),
                      "--no-progress"]) == 0
     stage = Usd.Stage.Open(str(tmp_path / "animation.usdc"))
-    assert stage.GetFramesPerSecond() == 24.0 and stage.GetTimeCodesPerSecond() == pytest.approx(200.0)
+    assert stage.GetFramesPerSecond() == 24.0 and stage.GetTimeCodesPerSecond() == 24.0
+    samples = UsdGeom.Points(stage.GetPrimAtPath(FLUID_PRIM)).GetPointsAttr().GetTimeSamples()
+    np.testing.assert_allclose(samples, 24.0 * 0.005 * np.arange(len(samples)), atol=1e-6)   # output every 5 ms
     fluid = stage.GetPrimAtPath(FLUID_PRIM)
     pv = UsdGeom.PrimvarsAPI(fluid)
     assert pv.GetPrimvar("displayColor").GetInterpolation() == UsdGeom.Tokens.vertex

@@ -64,7 +64,8 @@ def test_cli_writes_the_free_surface_per_frame(tmp_path):
     assert rep["errors"] == [] and rep["frames"] == 31 and "clip" in rep["layout"]
     stage = Usd.Stage.Open(str(path))
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath(SURFACE_PRIM))
-    for tc in (0.0, 30.0):
+    assert stage.GetTimeCodesPerSecond() == 24.0
+    for tc in (0.0, 24.0 * 0.03):                   # t = 0 and the last frame, t = 0.03 s
         pts = np.asarray(mesh.GetPointsAttr().Get(tc))
         col = np.asarray(mesh.GetDisplayColorPrimvar().Get(tc))
         assert len(pts) == len(col) > 0

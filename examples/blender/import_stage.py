@@ -4,7 +4,8 @@ Blender's USD importer (checked with 4.5) brings the fluid in as an animated poi
 ``pressure``, ``density``, ``freeSurface`` and ``displayColor`` attributes, the free-surface mesh
 (``--usd-surface``) and the tank shell with their materials, and the force arrow; it leaves the
 wall particles out (purpose guide). It does not apply the fluid's bound material to the point
-cloud, and it maps one time code to one frame. This script, after the import:
+cloud, and it maps one time code to one frame (real time for the CLI's stages, at 24 time codes per
+second). This script, after the import:
 
 - gives the point cloud a material whose colour reads ``displayColor`` (pressure, viridis);
 - remaps time so that the scene plays at 24 frames per second in real time (a Blender second is
