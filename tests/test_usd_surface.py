@@ -72,6 +72,12 @@ def test_cli_writes_the_free_surface_per_frame(tmp_path):
         assert len(mesh.GetFaceVertexIndicesAttr().Get(tc)) == 3 * len(mesh.GetFaceVertexCountsAttr().Get(tc))
     pts = np.asarray(mesh.GetPointsAttr().Get(0.0))
     col = np.asarray(mesh.GetDisplayColorPrimvar().Get(0.0))
+    # --usd-surface alone writes the default stage with the surface
+    out2 = tmp_path / "b"
+    assert cli.main(["run", "cosine-sloshing", "--set", f"numerics.spacing={DX}", "--set", "numerics.end_time=0.01",
+                     "--set", "output.report=false", "--no-movie", "--usd-surface", "--out", str(out2),
+                     "--no-progress"]) == 0
+    assert Usd.Stage.Open(str(out2 / "animation.usdc")).GetPrimAtPath(SURFACE_PRIM).IsValid()
     left, right = pts[:, 0] < -0.04, pts[:, 0] > 0.04
     rise = pts[left, 2].mean() - pts[right, 2].mean()
     assert rise == pytest.approx(2 * 0.005 * np.cos(np.pi * 0.05), rel=0.35)    # a = 5 mm, staircase of dx

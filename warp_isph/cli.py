@@ -40,7 +40,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--usd-fps", type=float, default=24.0,
                    help="the stage's playback frames per second (default 24; a stage second is a simulated one)")
     r.add_argument("--usd-surface", action="store_true",
-                   help="also write the free surface as a mesh per frame (/World/Tank/FreeSurface)")
+                   help="also write the free surface as a mesh per frame (/World/Tank/FreeSurface; "
+                        "implies --usd)")
     r.add_argument("--checkpoint-every", type=float, default=None, metavar="SECONDS",
                    help="write DIR/checkpoint.npz every SECONDS of simulated time (Ctrl-C and SIGTERM "
                         "always write one); continue with warp-isph resume DIR")
@@ -182,6 +183,8 @@ def _cmd_run(args) -> int:
     _out_dir(out)
     _refuse_unfinished(out, args.overwrite)
     writers = []
+    if args.usd is None and args.usd_surface:
+        args.usd = ""                       # --usd-surface asks for a stage: the default one
     if args.usd is not None:
         writers.append(_usd_writer(Path(args.usd) if args.usd else out / "animation.usdc", args.usd_color,
                                    args.usd_fps, args.usd_surface))
