@@ -367,22 +367,22 @@ class StagePrims:
         h2 = tip - head * (a * u - b * perp)
         return np.array([base, tip, tip, h1, tip, h2], dtype=np.float32)
 
+    def _rho_g(self, frame) -> tuple[float, float]:
+        """(density [kg/m^3], gravity [m/s^2]) of the default scales: the frame's mean density
+        (1000 if it has none), the run's gravity (9.81 without gravity: the scale of g)."""
+        g = float((self._info.extra or {}).get("gravity", 9.81)) or 9.81
+        rho = float(np.nanmean(frame.density)) if len(frame.density) else 1000.0
+        return (rho if math.isfinite(rho) and rho > 0 else 1000.0), g
+
     def _default_arrow_scale(self, frame) -> float:
         info = self._info
-        g = float((info.extra or {}).get("gravity", 9.81)) or 9.81     # no gravity: the scale of g
-        rho = float(np.nanmean(frame.density)) if len(frame.density) else 1000.0
-        if not math.isfinite(rho) or rho <= 0:
-            rho = 1000.0
+        rho, g = self._rho_g(frame)
         weight = rho * info.n_fluid * float(info.spacing) ** info.dim * g
         return 0.5 * float(info.tank_size[-1]) / weight if weight > 0 else 1.0
 
     def _default_color_range(self, frame) -> tuple[float, float]:
-        info = self._info
-        g = float((info.extra or {}).get("gravity", 9.81)) or 9.81     # no gravity: the scale of g
-        rho = float(np.nanmean(frame.density)) if len(frame.density) else 1000.0
-        if not math.isfinite(rho) or rho <= 0:
-            rho = 1000.0
-        return (0.0, rho * g * float(info.tank_size[-1]))
+        rho, g = self._rho_g(frame)
+        return (0.0, rho * g * float(self._info.tank_size[-1]))
 
     def _begin_motion(self, layer, root: str) -> None:
         """The tank moved: from now on its pose is time-sampled; earlier frames get the first pose."""

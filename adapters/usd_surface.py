@@ -69,9 +69,7 @@ class SurfaceExtractor:
         self.base = wp.array(base, dtype=wp.vec3, device=self.device)
         self.samples = wp.zeros((len(cols), self.counts[-1]), dtype=float, device=self.device)
         self.grid = wp.HashGrid(16, 16, 16, device=self.device)
-        shape = self.counts if self.dim == 3 else [self.counts[0], 2, self.counts[1]]
-        self.shape = tuple(shape)
-        self.mc = wp.MarchingCubes(*shape)
+        self.mc = wp.MarchingCubes(*(self.counts if self.dim == 3 else [self.counts[0], 2, self.counts[1]]))
 
     def mesh(self, fluid_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(vertices (n, 3) float32 [m] in the tank frame, triangles (m, 3) int32) of one frame's

@@ -59,7 +59,7 @@ def one(name: str, sets: list[str]) -> dict:
         raise SystemExit(f"error: the Blender import failed ({proc.stderr.strip()[-400:]})")
     rep = json.loads(report.read_text())
     objs = rep["objects"]
-    end_time = float(sets[1].split("=")[1]) if name == "2d" else float(sets[2].split("=")[1])
+    end_time = next(float(s.split("=")[1]) for s in sets if s.startswith("numerics.end_time="))
     pic = picture(png)
     fluid = objs.get("Fluid", {})
     checks = {
