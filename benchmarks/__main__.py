@@ -231,7 +231,7 @@ def _cold_start(solver, tol: float, dt: float, state_in) -> dict:
         cg.set_tolerance(rtol, maxit)
         wp.synchronize_device(solver.device)
         t0 = time.perf_counter()
-        cg.solve(*solver.ppe_matrix())
+        cg.solve(solver.ppe_matrix())
         wp.synchronize_device(solver.device)
         ms = (time.perf_counter() - t0) * 1e3
         f, sc = cg.flags.numpy(), cg.sc.numpy()

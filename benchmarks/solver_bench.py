@@ -127,10 +127,11 @@ def preconditioners(case: str, n: int) -> dict:
         for _ in range(5):
             solver.cg.x.assign(prev)
             t = time.perf_counter()
-            solver.cg.solve(*solver.ppe_matrix())
+            solver.cg.solve(solver.ppe_matrix())
             best = min(best, time.perf_counter() - t)
         st = solver.cg.stats()
-        diag, offd, count, col = (a.numpy() for a in solver.ppe_matrix())
+        mat = solver.ppe_matrix()
+        diag, offd, count, col = (a.numpy() for a in (mat.diag, mat.offd, mat.count, mat.col))
         x, b = solver.cg.x.numpy(), solver.cg.b.numpy()
         ax = diag * x + np.array([offd[i, :count[i]].astype(np.float64) @ x[col[i, :count[i]]] for i in range(len(x))])
         out[pre] = {"iterations": st["last_iterations"], "ms_per_solve": 1e3 * best,

@@ -310,8 +310,9 @@ def test_sgs_preconditioner_same_pressure_fewer_iterations():
         out.append((s0.particle_p.numpy().astype(np.float64), solver.stats()))
         if pre == "jacobi":
             continue
-        solver.cg.solve(*solver.ppe_matrix())      # the last PPE again, from the clamped pressure
-        diag, offd, count, col = (a.numpy() for a in solver.ppe_matrix())
+        solver.cg.solve(solver.ppe_matrix())      # the last PPE again, from the clamped pressure
+        mat = solver.ppe_matrix()
+        diag, offd, count, col = (a.numpy() for a in (mat.diag, mat.offd, mat.count, mat.col))
         x, b = solver.cg.x.numpy(), solver.cg.b.numpy()
         ax = diag * x + np.array([offd[i, :count[i]].astype(np.float64) @ x[col[i, :count[i]]]
                                   for i in range(len(x))])

@@ -530,14 +530,15 @@ def test_ppe_cg_matches_direct_solve():
     # step clamps negative pressures after the solve, which is not part of the linear system
     flags = solver.dirichlet.numpy() != 0
     solver.cg.x.assign(np.where(flags, solver.cg.b.numpy(), 0.0))
-    solver.cg.solve(*solver.ppe_matrix())
+    solver.cg.solve(solver.ppe_matrix())
     stats = solver.stats()
     log.info("PPE Jacobi-PCG: %d iterations, relative residual %.2e (n = %d)",
              stats["last_iterations"], stats["last_relative_residual"], solver.n)
     assert stats["neighbour_overflow"] == 0 and stats["failures"] == 0
 
     n = solver.n
-    diag, offd, count, index = (a.numpy() for a in solver.ppe_matrix())
+    mat = solver.ppe_matrix()
+    diag, offd, count, index = (a.numpy() for a in (mat.diag, mat.offd, mat.count, mat.col))
     b, x = solver.cg.b.numpy(), solver.cg.x.numpy()
     mask = np.arange(index.shape[1])[None, :] < count[:, None]
     rows = np.repeat(np.arange(n), count)

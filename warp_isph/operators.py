@@ -92,8 +92,9 @@ class SPHOperators:
         self.max_neighbours = max_neighbours or self._default_width(pts)
         self._build_neighbours()
         if density is None:
+            # the kernel reads only the masses; ``rho`` gets its output
             self.rho = wp.zeros(self.n, dtype=float, device=self.device)
-            self._launch(KO.summation_density, [self.mass], self.rho, with_rho=False)
+            self._launch(KO.summation_density, [], self.rho)
         else:
             self.rho = self._scalar_field(density, "density")
         if np.any(self.rho.numpy() <= 0.0):
@@ -147,12 +148,15 @@ class SPHOperators:
         log.debug("neighbours: %d particles, grid %s, %d..%d neighbours (width %d)",
                   self.n, dims, counts.min(initial=0), counts.max(initial=0), self.max_neighbours)
 
-    def _launch(self, kernel, fields: list, out: wp.array, with_rho: bool = True, extra: tuple = ()) -> None:
-        inputs = [self.x, *fields]
-        if with_rho:
-            inputs.append(self.rho)
-        inputs += [self.nbr_count, self.nbr_index, self.inv_h, self.alpha, self.kind, *extra]
-        wp.launch(kernel, dim=self.n, inputs=inputs, outputs=[out], device=self.device)
+    def _particle_set(self) -> KO.ParticleSet:
+        ps = KO.ParticleSet()
+        ps.x, ps.mass, ps.rho = self.x, self.mass, self.rho
+        ps.nbr_count, ps.nbr_index = self.nbr_count, self.nbr_index
+        ps.inv_h, ps.alpha, ps.kind, ps.eta2 = self.inv_h, self.alpha, self.kind, self.eta2
+        return ps
+
+    def _launch(self, kernel, fields: list, out: wp.array) -> None:
+        wp.launch(kernel, dim=self.n, inputs=[self._particle_set(), *fields], outputs=[out], device=self.device)
 
     def _vector_out(self, out: wp.array) -> np.ndarray:
         return out.numpy()[:, : self.columns].astype(np.float64)
@@ -170,7 +174,7 @@ class SPHOperators:
     def shepard(self) -> np.ndarray:
         """Kernel sum sum_j V_j W_ij (self included) [-], (n,): 1 under a full support."""
         out = wp.zeros(self.n, dtype=float, device=self.device)
-        self._launch(KO.shepard_sum, [self.mass], out)
+        self._launch(KO.shepard_sum, [], out)
         return out.numpy().astype(np.float64)
 
     # -- operators ----------------------------------------------------------------
@@ -185,7 +189,7 @@ class SPHOperators:
         if kern is None:
             raise ValueError(f"form must be 'symmetric' or 'difference' (got {form!r})")
         out = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
-        self._launch(kern, [self._scalar_field(f, "f"), self.mass], out)
+        self._launch(kern, [self._scalar_field(f, "f")], out)
         return self._vector_out(out)
 
     def divergence(self, u: np.ndarray, form: str = "symmetric") -> np.ndarray:
@@ -198,7 +202,7 @@ class SPHOperators:
         if kern is None:
             raise ValueError(f"form must be 'symmetric' or 'difference' (got {form!r})")
         out = wp.zeros(self.n, dtype=float, device=self.device)
-        self._launch(kern, [self._vector_field(u, "u"), self.mass], out)
+        self._launch(kern, [self._vector_field(u, "u")], out)
         return out.numpy().astype(np.float64)
 
     def laplacian(self, f: float | np.ndarray) -> np.ndarray:
@@ -208,7 +212,7 @@ class SPHOperators:
         ValueError for a wrong shape of f.
         """
         out = wp.zeros(self.n, dtype=float, device=self.device)
-        self._launch(KO.laplacian_shao_lo, [self._scalar_field(f, "f"), self.mass], out, extra=(self.eta2,))
+        self._launch(KO.laplacian_shao_lo, [self._scalar_field(f, "f")], out)
         return out.numpy().astype(np.float64)
 
     def viscous(self, u: np.ndarray, mu: float | np.ndarray) -> np.ndarray:
@@ -216,7 +220,5 @@ class SPHOperators:
         [Pa s], scalar or (n,). For u [m/s] the result is an acceleration [m/s^2].
         Raises ValueError for a wrong shape of u or mu."""
         out = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
-        inputs = [self.x, self._vector_field(u, "u"), self.mass, self.rho, self._scalar_field(mu, "mu"),
-                  self.nbr_count, self.nbr_index, self.inv_h, self.alpha, self.kind, self.eta2]
-        wp.launch(KO.viscous_term, dim=self.n, inputs=inputs, outputs=[out], device=self.device)
+        self._launch(KO.viscous_term, [self._vector_field(u, "u"), self._scalar_field(mu, "mu")], out)
         return self._vector_out(out)

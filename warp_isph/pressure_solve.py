@@ -9,6 +9,7 @@ from .config import PRECONDITIONERS
 from .kernels import cg as K
 from .kernels.cg_cpu import cg_solve_native
 from .kernels.reduce import sum_partials, sum_rows_partial
+from .kernels.types import PPEMatrix
 
 
 class Reducer:
@@ -40,7 +41,7 @@ PATHS = ("native", "serial", "parallel")
 
 
 class JacobiPCG:
-    """Preconditioned CG on the compact fixed-width matrix (diag, offd, count, col).
+    """Preconditioned CG on the compact fixed-width matrix (a :class:`~warp_isph.kernels.types.PPEMatrix`).
 
     Warm-started from ``x`` on entry; the solution is left in ``x``. Three
     code paths, one algorithm and stopping rule (``path``):
@@ -112,44 +113,45 @@ class JacobiPCG:
         flags[2] = max_iterations
         self.flags.assign(flags)
 
-    def _iteration(self, diag, offd, count, index):
+    def _iteration(self, mat):
         dev = self.device
-        wp.launch(K.cg_matvec, dim=self.n, inputs=[diag, offd, count, index, self.p, self.flags],
+        wp.launch(K.cg_matvec, dim=self.n, inputs=[mat, self.p, self.flags],
                   outputs=[self.q, self.prod], device=dev)
         tot = self.reduce(self.prod, self.n, 1)
         wp.launch(K.cg_alpha, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
-        wp.launch(K.cg_update, dim=self.n, inputs=[diag, self.p, self.q, self.sc, self.flags],
+        wp.launch(K.cg_update, dim=self.n, inputs=[mat, self.p, self.q, self.sc, self.flags],
                   outputs=[self.x, self.r, self.z, self.prod], device=dev)
         tot = self.reduce(self.prod, self.n, 2)
         wp.launch(K.cg_beta, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
         wp.launch(K.cg_direction, dim=self.n, inputs=[self.z, self.sc, self.flags], outputs=[self.p], device=dev)
 
-    def solve(self, diag: wp.array, offd: wp.array, count: wp.array, index: wp.array) -> None:
+    def solve(self, mat: PPEMatrix) -> None:
         """Solve A x = ``self.b`` from the current ``self.x``; the solution is left in ``self.x``.
 
-        A: ``diag`` (n,) float64, off-diagonal ``offd[i, k]`` (n, w) float32 at column
-        ``index[i, k]`` (n, w) int32 for k < ``count[i]`` ((n,) int32). Raises
-        ValueError if the preconditioner does not run on ``path``.
+        ``mat``: A as a :class:`~warp_isph.kernels.types.PPEMatrix` (float64 diagonal,
+        float32 off-diagonal entries in compact rows). Raises ValueError if the
+        preconditioner does not run on ``path``.
         """
         dev = self.device
         self._check_preconditioner()
         if self.path == "native":
-            self._csr_scratch(offd.size)
-            wp.launch(cg_solve_native, dim=1, inputs=[diag, offd, count, index, self.b, self.n, self.dt],
+            self._csr_scratch(mat.offd.size)
+            wp.launch(cg_solve_native, dim=1,
+                      inputs=[mat.diag, mat.offd, mat.count, mat.col, self.b, self.n, self.dt],
                       outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags, *self._csr,
                                PRECONDITIONERS.index(self.preconditioner)],
                       device=dev)
             return
         if self.path == "serial":
-            wp.launch(K.cg_solve_serial, dim=1, inputs=[diag, offd, count, index, self.b, self.n, self.dt],
+            wp.launch(K.cg_solve_serial, dim=1, inputs=[mat, self.b, self.n, self.dt],
                       outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags], device=dev)
             return
-        wp.launch(K.cg_init, dim=self.n, inputs=[diag, offd, count, index, self.b, self.x],
+        wp.launch(K.cg_init, dim=self.n, inputs=[mat, self.b, self.x],
                   outputs=[self.r, self.z, self.p, self.prod], device=dev)
         tot = self.reduce(self.prod, self.n, 3)
         wp.launch(K.cg_init_finish, dim=1, inputs=[tot, self.dt, self.n, self.sc, self.flags], device=dev)
         cond = self.flags[3:4]
-        wp.capture_while(cond, self._iteration, diag=diag, offd=offd, count=count, index=index)
+        wp.capture_while(cond, self._iteration, mat=mat)
         wp.launch(K.cg_finish, dim=1, inputs=[self.flags], device=dev)
 
     def _check_preconditioner(self) -> None:

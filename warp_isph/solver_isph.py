@@ -37,7 +37,7 @@ from .timestep import check_step, stable_dt, time_scale
 from .sph import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
 from .threads import RowLauncher, resolve_threads
 from .kernels.counters import FOLD_MAX
-from .kernels.types import sph_constants
+from .kernels.types import PPEMatrix, ppe_matrix, sph_constants
 
 
 log = logging.getLogger(__name__)
@@ -115,12 +115,10 @@ class SolverISPH:
         # couple walls to walls too, and count contact within WALL_CONTACT_Q h)
         self._contact_q = 2.0 if self._wall_neumann else float(KS.WALL_CONTACT_Q)
         self.dirichlet = z(wp.int32)
-        self.diag = z(wp.float64)
         # the off-diagonal weights are float32 sums' terms (their exact values, stored in half the
         # bytes: the CG reads them once per iteration); the diagonal and the vectors are float64
-        self.offd = z(wp.float32, (n, self.max_nbrs))
-        self.ppe_count = z(wp.int32)
-        self.ppe_col = z(wp.int32, (n, self.max_nbrs))
+        self.ppe = ppe_matrix(z(wp.float64), z(wp.float32, (n, self.max_nbrs)), z(wp.int32),
+                              z(wp.int32, (n, self.max_nbrs)))
         self.dt = z(float, 1)
         # the time scale [s] of the density relaxation and of the CG's density tolerance (device copy)
         self.dt_scale = z(float, 1)
@@ -136,7 +134,7 @@ class SolverISPH:
             raise CaseError(f"ppe_preconditioner = {cfg.ppe_preconditioner!r} is sequential and runs on the CPU "
                             "only; use 'jacobi' on CUDA")
         self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations,
-                            density_tolerance=cfg.ppe_density_tolerance, dt=self.dt_scale, capacity=self.offd.size,
+                            density_tolerance=cfg.ppe_density_tolerance, dt=self.dt_scale, capacity=self.ppe.offd.size,
                             preconditioner=cfg.ppe_preconditioner)
         normal = np.zeros(3, dtype=np.float32)
         if model.dim == 2:
@@ -296,12 +294,13 @@ class SolverISPH:
                           self.p_dir, state_in.particle_p, self.rho_rest, self.div_v, self._w_div, self._w_rho,
                           self._dt_rho, self._rho_near, self.sph, self.dt,
                           self._wall_neumann, control.frame],
-                  outputs=[self.diag, self.offd, self.ppe_count, self.ppe_col, self.cg.b, self.cg.x])
+                  outputs=[self.ppe, self.cg.b, self.cg.x])
 
-    def ppe_matrix(self) -> tuple[wp.array, wp.array, wp.array, wp.array]:
-        """The last step's PPE matrix (diag, offd, count, col): row i is diag[i] on the
-        diagonal and offd[i, k] at column col[i, k] for k < count[i]; b is ``self.cg.b``."""
-        return self.diag, self.offd, self.ppe_count, self.ppe_col
+    def ppe_matrix(self) -> PPEMatrix:
+        """The last step's PPE matrix (a :class:`~warp_isph.kernels.types.PPEMatrix`: row i is
+        diag[i] on the diagonal and offd[i, k] at column col[i, k] for k < count[i]); its
+        right-hand side is ``self.cg.b``."""
+        return self.ppe
 
     def _solve(self) -> None:
         dev = self.device
@@ -310,7 +309,7 @@ class SolverISPH:
                       device=dev)
             total = self._rhs_reduce(self._rhs_rows, self.n)
             wp.launch(KS.rhs_remove_mean, dim=self.n, inputs=[self.cg.b, self.dirichlet, total], device=dev)
-        self.cg.solve(*self.ppe_matrix())
+        self.cg.solve(self.ppe)
         if self.full_tank:
             # the free constant: the lowest fluid pressure is set to full_tank_pressure > 0 (a full tank's
             # liquid has no free surface to set its level; negative pressures would make the

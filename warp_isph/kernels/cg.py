@@ -1,8 +1,8 @@
 """Jacobi-preconditioned conjugate gradients over the fixed-width PPE matrix.
 
-The matrix is stored as ``diag[i]`` and ``offd[i, k]`` aligned with the
-neighbour list ``nbr_index[i, k]``. Scalars live on the device in ``sc``
-(float64) and ``flags`` (int32) so an iteration needs no host copy:
+The matrix is a :class:`~warp_isph.kernels.types.PPEMatrix` (compact rows).
+Scalars live on the device in ``sc`` (float64) and ``flags`` (int32) so an
+iteration needs no host copy:
 
 sc:    0 rz, 1 alpha, 2 beta, 3 rr, 4 bb, 5 tol^2, 6 absolute rr bound, 7 density tolerance
 
@@ -18,6 +18,8 @@ flags: 0 done, 1 iterations, 2 max iterations, 3 loop condition (1 = go on),
 """
 
 import warp as wp
+
+from .types import PPEMatrix
 
 RZ = wp.constant(0)
 ALPHA = wp.constant(1)
@@ -41,24 +43,77 @@ SOLVES = wp.constant(7)
 @wp.func
 def row_product(
     i: int,
-    diag: wp.array(dtype=wp.float64),
-    offd: wp.array2d(dtype=wp.float32),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
+    mat: PPEMatrix,
     p: wp.array(dtype=wp.float64),
 ) -> wp.float64:
-    s = diag[i] * p[i]
-    for k in range(nbr_count[i]):
-        s += wp.float64(offd[i, k]) * p[nbr_index[i, k]]
+    s = mat.diag[i] * p[i]
+    for k in range(mat.count[i]):
+        s += wp.float64(mat.offd[i, k]) * p[mat.col[i, k]]
     return s
+
+
+@wp.func
+def init_row(
+    i: int,
+    mat: PPEMatrix,
+    b: wp.array(dtype=wp.float64),
+    x: wp.array(dtype=wp.float64),
+    r: wp.array(dtype=wp.float64),
+    z: wp.array(dtype=wp.float64),
+    p: wp.array(dtype=wp.float64),
+) -> wp.vec3d:
+    """Row i of the start: r = b - A x0, z = D^-1 r, p = z; returns (r.z, r.r, b.b) of the row."""
+    ri = b[i] - row_product(i, mat, x)
+    zi = ri / mat.diag[i]
+    r[i] = ri
+    z[i] = zi
+    p[i] = zi
+    return wp.vec3d(ri * zi, ri * ri, b[i] * b[i])
+
+
+@wp.func
+def update_row(i: int, alpha: wp.float64, diag: wp.array(dtype=wp.float64), p: wp.array(dtype=wp.float64),
+               q: wp.array(dtype=wp.float64), x: wp.array(dtype=wp.float64), r: wp.array(dtype=wp.float64),
+               z: wp.array(dtype=wp.float64)) -> wp.vec2d:
+    """Row i of an iteration: x += alpha p, r -= alpha q, z = D^-1 r; returns (r.z, r.r) of the row."""
+    x[i] = x[i] + alpha * p[i]
+    ri = r[i] - alpha * q[i]
+    zi = ri / diag[i]
+    r[i] = ri
+    z[i] = zi
+    return wp.vec2d(ri * zi, ri * ri)
+
+
+@wp.func
+def ratio_or_zero(num: wp.float64, den: wp.float64, ok: bool) -> wp.float64:
+    """num / den where ``ok``, else 0 (alpha with p.q > 0, beta with r.z != 0)."""
+    if ok:
+        return num / den
+    return wp.float64(0.0)
+
+
+@wp.func
+def stop_after(rr: wp.float64, bound: wp.float64, it: int, flags: wp.array(dtype=wp.int32)) -> int:
+    """1 when iteration ``it`` ends the solve: converged, or at the limit (a failure, counted)."""
+    if rr <= bound:
+        return 1
+    if it >= flags[MAXIT]:
+        flags[FAILURES] = flags[FAILURES] + 1
+        return 1
+    return 0
+
+
+@wp.func
+def record_solve(it: int, flags: wp.array(dtype=wp.int32)):
+    """The solve's statistics: iterations summed and largest, solves."""
+    flags[ITER_SUM] = flags[ITER_SUM] + it
+    flags[ITER_MAX] = wp.max(flags[ITER_MAX], it)
+    flags[SOLVES] = flags[SOLVES] + 1
 
 
 @wp.kernel
 def cg_init(
-    diag: wp.array(dtype=wp.float64),
-    offd: wp.array2d(dtype=wp.float32),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
+    mat: PPEMatrix,
     b: wp.array(dtype=wp.float64),
     x: wp.array(dtype=wp.float64),
     r: wp.array(dtype=wp.float64),
@@ -68,14 +123,10 @@ def cg_init(
 ):
     """r = b - A x0, z = D^-1 r, p = z; per-row r.z, r.r, b.b."""
     i = wp.tid()
-    ri = b[i] - row_product(i, diag, offd, nbr_count, nbr_index, x)
-    zi = ri / diag[i]
-    r[i] = ri
-    z[i] = zi
-    p[i] = zi
-    prod[i, 0] = ri * zi
-    prod[i, 1] = ri * ri
-    prod[i, 2] = b[i] * b[i]
+    v = init_row(i, mat, b, x, r, z, p)
+    prod[i, 0] = v[0]
+    prod[i, 1] = v[1]
+    prod[i, 2] = v[2]
 
 
 @wp.func
@@ -101,10 +152,7 @@ def cg_init_finish(tot: wp.array(dtype=wp.float64), dt: wp.array(dtype=float), n
 
 @wp.kernel
 def cg_matvec(
-    diag: wp.array(dtype=wp.float64),
-    offd: wp.array2d(dtype=wp.float32),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
+    mat: PPEMatrix,
     p: wp.array(dtype=wp.float64),
     flags: wp.array(dtype=wp.int32),
     q: wp.array(dtype=wp.float64),
@@ -113,7 +161,7 @@ def cg_matvec(
     i = wp.tid()
     if flags[DONE] != 0:
         return
-    qi = row_product(i, diag, offd, nbr_count, nbr_index, p)
+    qi = row_product(i, mat, p)
     q[i] = qi
     prod[i, 0] = p[i] * qi
 
@@ -123,15 +171,12 @@ def cg_alpha(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), fl
     if flags[DONE] != 0:
         return
     pq = tot[0]
-    if pq > wp.float64(0.0):
-        sc[ALPHA] = sc[RZ] / pq
-    else:
-        sc[ALPHA] = wp.float64(0.0)
+    sc[ALPHA] = ratio_or_zero(sc[RZ], pq, pq > wp.float64(0.0))
 
 
 @wp.kernel
 def cg_update(
-    diag: wp.array(dtype=wp.float64),
+    mat: PPEMatrix,
     p: wp.array(dtype=wp.float64),
     q: wp.array(dtype=wp.float64),
     sc: wp.array(dtype=wp.float64),
@@ -144,14 +189,9 @@ def cg_update(
     i = wp.tid()
     if flags[DONE] != 0:
         return
-    a = sc[ALPHA]
-    x[i] = x[i] + a * p[i]
-    ri = r[i] - a * q[i]
-    zi = ri / diag[i]
-    r[i] = ri
-    z[i] = zi
-    prod[i, 0] = ri * zi
-    prod[i, 1] = ri * ri
+    v = update_row(i, sc[ALPHA], mat.diag, p, q, x, r, z)
+    prod[i, 0] = v[0]
+    prod[i, 1] = v[1]
 
 
 @wp.kernel
@@ -160,19 +200,12 @@ def cg_beta(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), fla
         return
     rz_new = tot[0]
     rz_old = sc[RZ]
-    b = wp.float64(0.0)
-    if rz_old != wp.float64(0.0):
-        b = rz_new / rz_old
-    sc[BETA] = b
+    sc[BETA] = ratio_or_zero(rz_new, rz_old, rz_old != wp.float64(0.0))
     sc[RZ] = rz_new
     sc[RR] = tot[1]
     it = flags[ITER] + 1
     flags[ITER] = it
-    if tot[1] <= sc[ABS2]:
-        flags[DONE] = 1
-    elif it >= flags[MAXIT]:
-        flags[DONE] = 1
-        flags[FAILURES] = flags[FAILURES] + 1
+    flags[DONE] = stop_after(tot[1], sc[ABS2], it, flags)
     flags[COND] = 1 - flags[DONE]
 
 
@@ -191,18 +224,12 @@ def cg_direction(
 
 @wp.kernel
 def cg_finish(flags: wp.array(dtype=wp.int32)):
-    it = flags[ITER]
-    flags[ITER_SUM] = flags[ITER_SUM] + it
-    flags[ITER_MAX] = wp.max(flags[ITER_MAX], it)
-    flags[SOLVES] = flags[SOLVES] + 1
+    record_solve(flags[ITER], flags)
 
 
 @wp.kernel
 def cg_solve_serial(
-    diag: wp.array(dtype=wp.float64),
-    offd: wp.array2d(dtype=wp.float32),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
+    mat: PPEMatrix,
     b: wp.array(dtype=wp.float64),
     n: int,
     dt: wp.array(dtype=float),
@@ -224,49 +251,32 @@ def cg_solve_serial(
     rr = wp.float64(0.0)
     bb = wp.float64(0.0)
     for i in range(n):
-        ri = b[i] - row_product(i, diag, offd, nbr_count, nbr_index, x)
-        zi = ri / diag[i]
-        r[i] = ri
-        z[i] = zi
-        p[i] = zi
-        rz += ri * zi
-        rr += ri * ri
-        bb += b[i] * b[i]
+        v = init_row(i, mat, b, x, r, z, p)
+        rz += v[0]
+        rr += v[1]
+        bb += v[2]
     bound = wp.max(sc[TOL2] * bb, absolute_bound(sc, dt, n))
     sc[ABS2] = bound
-    maxit = flags[MAXIT]
     it = int(0)
     done = rr <= bound or rr == wp.float64(0.0)
     while not done:
         pq = wp.float64(0.0)
         for i in range(n):
-            qi = row_product(i, diag, offd, nbr_count, nbr_index, p)
+            qi = row_product(i, mat, p)
             q[i] = qi
             pq += p[i] * qi
-        a = wp.float64(0.0)
-        if pq > wp.float64(0.0):
-            a = rz / pq
+        a = ratio_or_zero(rz, pq, pq > wp.float64(0.0))
         rz_new = wp.float64(0.0)
         rr = wp.float64(0.0)
         for i in range(n):
-            x[i] = x[i] + a * p[i]
-            ri = r[i] - a * q[i]
-            zi = ri / diag[i]
-            r[i] = ri
-            z[i] = zi
-            rz_new += ri * zi
-            rr += ri * ri
-        beta = wp.float64(0.0)
-        if rz != wp.float64(0.0):
-            beta = rz_new / rz
+            u = update_row(i, a, mat.diag, p, q, x, r, z)
+            rz_new += u[0]
+            rr += u[1]
+        beta = ratio_or_zero(rz_new, rz, rz != wp.float64(0.0))
         rz = rz_new
         it += 1
-        if rr <= bound:
-            done = True
-        elif it >= maxit:
-            done = True
-            flags[FAILURES] = flags[FAILURES] + 1
-        else:
+        done = stop_after(rr, bound, it, flags) != 0
+        if not done:
             for i in range(n):
                 p[i] = z[i] + beta * p[i]
     sc[RZ] = rz
@@ -275,6 +285,4 @@ def cg_solve_serial(
     flags[ITER] = it
     flags[DONE] = 1
     flags[COND] = 0
-    flags[ITER_SUM] = flags[ITER_SUM] + it
-    flags[ITER_MAX] = wp.max(flags[ITER_MAX], it)
-    flags[SOLVES] = flags[SOLVES] + 1
+    record_solve(it, flags)

@@ -20,62 +20,70 @@ import warp as wp
 from .sph import kernel_grad, kernel_w, laplacian_weight
 
 
+@wp.struct
+class ParticleSet:
+    """A particle set and its neighbour lists, the operators' common input (SI).
+
+    ``x`` positions [m], ``mass`` m_j [kg; 2D: kg/m], ``rho`` rho_j [kg/m^3] (n,);
+    ``nbr_count`` (n,) and ``nbr_index`` (n, width) the neighbour lists (i itself
+    excluded); ``inv_h`` = 1 / smoothing length [1/m], the kernel's normalisation
+    ``alpha`` and id ``kind`` (:mod:`warp_isph.kernels.sph`), ``eta2`` = eta^2 [m^2]
+    of the Laplacians."""
+
+    x: wp.array(dtype=wp.vec3)
+    mass: wp.array(dtype=float)
+    rho: wp.array(dtype=float)
+    nbr_count: wp.array(dtype=wp.int32)
+    nbr_index: wp.array2d(dtype=wp.int32)
+    inv_h: float
+    alpha: float
+    kind: int
+    eta2: float
+
+
+@wp.func
+def w_of(ps: ParticleSet, r: float) -> float:
+    return kernel_w(r, ps.inv_h, ps.alpha, ps.kind)
+
+
+@wp.func
+def grad_of(ps: ParticleSet, i: int, j: int) -> wp.vec3:
+    """grad_i W_ij."""
+    return kernel_grad(ps.x[i] - ps.x[j], ps.inv_h, ps.alpha, ps.kind)
+
+
+@wp.func
+def lap_weight_of(ps: ParticleSet, i: int, j: int) -> float:
+    """w_ij of eq. (19)."""
+    return laplacian_weight(ps.x[i] - ps.x[j], ps.rho[i], ps.rho[j], ps.mass[j], ps.inv_h, ps.alpha, ps.kind,
+                            ps.eta2)
+
+
 @wp.kernel
-def summation_density(
-    x: wp.array(dtype=wp.vec3),
-    mass: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    rho: wp.array(dtype=float),
-):
-    """Eq. (13) with A = rho: rho_i = sum_j m_j W_ij, self term included [kg/m^3]."""
+def summation_density(ps: ParticleSet, rho: wp.array(dtype=float)):
+    """Eq. (13) with A = rho: rho_i = sum_j m_j W_ij, self term included [kg/m^3]
+    (``ps.rho`` is not read)."""
     i = wp.tid()
-    xi = x[i]
-    s = mass[i] * kernel_w(0.0, inv_h, alpha, kind)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        s += mass[j] * kernel_w(wp.length(xi - x[j]), inv_h, alpha, kind)
+    s = ps.mass[i] * w_of(ps, 0.0)
+    for k in range(ps.nbr_count[i]):
+        j = ps.nbr_index[i, k]
+        s += ps.mass[j] * w_of(ps, wp.length(ps.x[i] - ps.x[j]))
     rho[i] = s
 
 
 @wp.kernel
-def shepard_sum(
-    x: wp.array(dtype=wp.vec3),
-    mass: wp.array(dtype=float),
-    rho: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    out: wp.array(dtype=float),
-):
+def shepard_sum(ps: ParticleSet, out: wp.array(dtype=float)):
     """Kernel sum sum_j V_j W_ij, self included (1 under a full support) [-]."""
     i = wp.tid()
-    xi = x[i]
-    s = mass[i] / rho[i] * kernel_w(0.0, inv_h, alpha, kind)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        s += mass[j] / rho[j] * kernel_w(wp.length(xi - x[j]), inv_h, alpha, kind)
+    s = ps.mass[i] / ps.rho[i] * w_of(ps, 0.0)
+    for k in range(ps.nbr_count[i]):
+        j = ps.nbr_index[i, k]
+        s += ps.mass[j] / ps.rho[j] * w_of(ps, wp.length(ps.x[i] - ps.x[j]))
     out[i] = s
 
 
 @wp.kernel
-def gradient_symmetric(
-    x: wp.array(dtype=wp.vec3),
-    f: wp.array(dtype=float),
-    mass: wp.array(dtype=float),
-    rho: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    out: wp.array(dtype=wp.vec3),
-):
+def gradient_symmetric(ps: ParticleSet, f: wp.array(dtype=float), out: wp.array(dtype=wp.vec3)):
     """Eq. (17): ((1/rho) grad f)_i = sum_j m_j (f_i/rho_i^2 + f_j/rho_j^2) grad_i W_ij.
 
     For f = P [Pa] the result is an acceleration [m/s^2] (the pressure term
@@ -83,144 +91,77 @@ def gradient_symmetric(
     exactly; not exact for a constant field where the support is cut.
     """
     i = wp.tid()
-    xi = x[i]
-    rho_i = rho[i]
+    rho_i = ps.rho[i]
     fi_term = f[i] / (rho_i * rho_i)
     a = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        rho_j = rho[j]
-        a += mass[j] * (fi_term + f[j] / (rho_j * rho_j)) * kernel_grad(xi - x[j], inv_h, alpha, kind)
+    for k in range(ps.nbr_count[i]):
+        j = ps.nbr_index[i, k]
+        rho_j = ps.rho[j]
+        a += ps.mass[j] * (fi_term + f[j] / (rho_j * rho_j)) * grad_of(ps, i, j)
     out[i] = a
 
 
 @wp.kernel
-def gradient_difference(
-    x: wp.array(dtype=wp.vec3),
-    f: wp.array(dtype=float),
-    mass: wp.array(dtype=float),
-    rho: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    out: wp.array(dtype=wp.vec3),
-):
+def gradient_difference(ps: ParticleSet, f: wp.array(dtype=float), out: wp.array(dtype=wp.vec3)):
     """Difference-form gradient (grad f)_i = sum_j V_j (f_j - f_i) grad_i W_ij [f/m].
 
     Exact (zero) for a constant field on any support.
     """
     i = wp.tid()
-    xi = x[i]
-    fi = f[i]
     g = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        g += (mass[j] / rho[j]) * (f[j] - fi) * kernel_grad(xi - x[j], inv_h, alpha, kind)
+    for k in range(ps.nbr_count[i]):
+        j = ps.nbr_index[i, k]
+        g += (ps.mass[j] / ps.rho[j]) * (f[j] - f[i]) * grad_of(ps, i, j)
     out[i] = g
 
 
 @wp.kernel
-def divergence_symmetric(
-    x: wp.array(dtype=wp.vec3),
-    u: wp.array(dtype=wp.vec3),
-    mass: wp.array(dtype=float),
-    rho: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    out: wp.array(dtype=float),
-):
+def divergence_symmetric(ps: ParticleSet, u: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
     """Eq. (18): (div u)_i = rho_i sum_j m_j (u_i/rho_i^2 + u_j/rho_j^2) . grad_i W_ij [u/m]."""
     i = wp.tid()
-    xi = x[i]
-    rho_i = rho[i]
+    rho_i = ps.rho[i]
     ui_term = u[i] / (rho_i * rho_i)
     s = float(0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        rho_j = rho[j]
-        s += mass[j] * wp.dot(ui_term + u[j] / (rho_j * rho_j), kernel_grad(xi - x[j], inv_h, alpha, kind))
+    for k in range(ps.nbr_count[i]):
+        j = ps.nbr_index[i, k]
+        rho_j = ps.rho[j]
+        s += ps.mass[j] * wp.dot(ui_term + u[j] / (rho_j * rho_j), grad_of(ps, i, j))
     out[i] = rho_i * s
 
 
 @wp.kernel
-def divergence_difference(
-    x: wp.array(dtype=wp.vec3),
-    u: wp.array(dtype=wp.vec3),
-    mass: wp.array(dtype=float),
-    rho: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    out: wp.array(dtype=float),
-):
+def divergence_difference(ps: ParticleSet, u: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
     """Difference-form divergence (div u)_i = sum_j V_j (u_j - u_i) . grad_i W_ij [u/m].
 
     Exact (zero) for a uniform field on any support.
     """
     i = wp.tid()
-    xi = x[i]
-    ui = u[i]
     s = float(0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        s += (mass[j] / rho[j]) * wp.dot(u[j] - ui, kernel_grad(xi - x[j], inv_h, alpha, kind))
+    for k in range(ps.nbr_count[i]):
+        j = ps.nbr_index[i, k]
+        s += (ps.mass[j] / ps.rho[j]) * wp.dot(u[j] - u[i], grad_of(ps, i, j))
     out[i] = s
 
 
 @wp.kernel
-def laplacian_shao_lo(
-    x: wp.array(dtype=wp.vec3),
-    f: wp.array(dtype=float),
-    mass: wp.array(dtype=float),
-    rho: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    eta2: float,
-    out: wp.array(dtype=float),
-):
+def laplacian_shao_lo(ps: ParticleSet, f: wp.array(dtype=float), out: wp.array(dtype=float)):
     """Eq. (19): (div((1/rho) grad f))_i
         = sum_j m_j 8/(rho_i + rho_j)^2 f_ij (r_ij . grad_i W_ij) / (r_ij^2 + eta^2)
         = sum_j w_ij (f_j - f_i),  w_ij = laplacian_weight(...) >= 0,
-    the very row the PPE assembles. ``eta2`` = eta^2 [m^2] (the seed: eta = 0.1 h).
-    For f = P [Pa] the result is in [1/s^2].
+    the very row the PPE assembles (the seed: eta = 0.1 h). For f = P [Pa] the
+    result is in [1/s^2].
     """
     i = wp.tid()
-    xi = x[i]
-    rho_i = rho[i]
-    fi = f[i]
     s = float(0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        w = laplacian_weight(xi - x[j], rho_i, rho[j], mass[j], inv_h, alpha, kind, eta2)
-        s += w * (f[j] - fi)
+    for k in range(ps.nbr_count[i]):
+        j = ps.nbr_index[i, k]
+        s += lap_weight_of(ps, i, j) * (f[j] - f[i])
     out[i] = s
 
 
 @wp.kernel
-def viscous_term(
-    x: wp.array(dtype=wp.vec3),
-    u: wp.array(dtype=wp.vec3),
-    mass: wp.array(dtype=float),
-    rho: wp.array(dtype=float),
-    mu: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    inv_h: float,
-    alpha: float,
-    kind: int,
-    eta2: float,
-    out: wp.array(dtype=wp.vec3),
-):
+def viscous_term(ps: ParticleSet, u: wp.array(dtype=wp.vec3), mu: wp.array(dtype=float),
+                 out: wp.array(dtype=wp.vec3)):
     """Eq. (24): ((mu/rho) lap u)_i
         = sum_j 4 m_j (mu_i + mu_j) (r_ij . grad_i W_ij) / ((rho_i + rho_j)^2 (r_ij^2 + eta^2)) (u_i - u_j)
         = sum_j w_ij (mu_i + mu_j)/2 (u_j - u_i)   (w_ij of eq. 19),
@@ -228,13 +169,8 @@ def viscous_term(
     acceleration [m/s^2].
     """
     i = wp.tid()
-    xi = x[i]
-    rho_i = rho[i]
-    ui = u[i]
-    mu_i = mu[i]
     a = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        w = laplacian_weight(xi - x[j], rho_i, rho[j], mass[j], inv_h, alpha, kind, eta2)
-        a += (0.5 * w * (mu_i + mu[j])) * (u[j] - ui)
+    for k in range(ps.nbr_count[i]):
+        j = ps.nbr_index[i, k]
+        a += (0.5 * lap_weight_of(ps, i, j) * (mu[i] + mu[j])) * (u[j] - u[i])
     out[i] = a

@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import beyond_support, laplacian_weight, pair_density
-from .types import FrameMotion, ROW_OUT, ROW_UNKNOWN, SphConstants, body_force
+from .types import FrameMotion, PPEMatrix, ROW_OUT, ROW_UNKNOWN, SphConstants, body_force
 
 
 @wp.kernel
@@ -28,17 +28,14 @@ def assemble_ppe(
     dt: wp.array(dtype=float),
     wall_neumann: int,
     frame: wp.array(dtype=FrameMotion),
-    diag: wp.array(dtype=wp.float64),
-    offd: wp.array2d(dtype=wp.float32),
-    ppe_count: wp.array(dtype=wp.int32),
-    ppe_col: wp.array2d(dtype=wp.int32),
+    mat: PPEMatrix,
     rhs: wp.array(dtype=wp.float64),
     x0: wp.array(dtype=wp.float64),
 ):
     """Rows of M p = b, M = -(Laplacian (19)), symmetric positive definite.
 
-    Stored compact: row i has ``ppe_count[i]`` off-diagonal entries
-    ``offd[i, k]`` at columns ``ppe_col[i, k]``, only the non-zero couplings
+    Stored compact in ``mat``: row i has ``mat.count[i]`` off-diagonal entries
+    ``mat.offd[i, k]`` at columns ``mat.col[i, k]``, only the non-zero couplings
     to unknowns (neighbours beyond the support, Dirichlet and inactive
     columns are dropped), so the CG's products touch no padding.
 
@@ -77,10 +74,10 @@ def assemble_ppe(
     i = wp.tid() + offset
     count = nbr_count[i]
     if dirichlet[i] != ROW_UNKNOWN:
-        diag[i] = wp.float64(1.0)
+        mat.diag[i] = wp.float64(1.0)
         rhs[i] = wp.float64(p_dir[i])
         x0[i] = wp.float64(p_dir[i])
-        ppe_count[i] = 0
+        mat.count[i] = 0
         return
     xi = x[i]
     rho_i = pair_density(i, n_fluid, rho, sph.rho_ref)
@@ -116,11 +113,11 @@ def assemble_ppe(
             if j < n_fluid and w > 0.0:
                 near = rho_near_surface
         else:
-            offd[i, m] = -w
-            ppe_col[i, m] = j
+            mat.offd[i, m] = -w
+            mat.col[i, m] = j
             m += 1
-    ppe_count[i] = m
-    diag[i] = d
+    mat.count[i] = m
+    mat.diag[i] = d
     h = dt[0]
     drho = rho[i] - rho_rest[i]
     if near < 1.0:

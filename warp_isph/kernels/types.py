@@ -40,6 +40,26 @@ def sph_constants(mass: float, rho_ref: float, inv_h: float, alpha: float, kind:
 
 
 @wp.struct
+class PPEMatrix:
+    """The step's pressure Poisson matrix in compact fixed-width rows: row i is ``diag[i]``
+    (n,) float64 on the diagonal and ``offd[i, k]`` (n, width) float32 at column
+    ``col[i, k]`` (n, width) int32 for k < ``count[i]`` ((n,) int32): only the couplings
+    to unknowns, so a product touches no padding (:func:`warp_isph.kernels.ppe.assemble_ppe`)."""
+
+    diag: wp.array(dtype=wp.float64)
+    offd: wp.array2d(dtype=wp.float32)
+    count: wp.array(dtype=wp.int32)
+    col: wp.array2d(dtype=wp.int32)
+
+
+def ppe_matrix(diag: wp.array, offd: wp.array, count: wp.array, col: wp.array) -> PPEMatrix:
+    """A :class:`PPEMatrix` over these arrays (host side)."""
+    a = PPEMatrix()
+    a.diag, a.offd, a.count, a.col = diag, offd, count, col
+    return a
+
+
+@wp.struct
 class FrameMotion:
     """Motion of the tank frame relative to the earth, expressed in the tank frame (SI).
 
