@@ -7,7 +7,7 @@ import warp as wp
 
 from .config import PRECONDITIONERS
 from .kernels import cg as K
-from .kernels.cg_cpu import cg_solve_native
+from .kernels.cg_cpu import CSRScratch, cg_solve_native
 from .kernels.reduce import sum_partials, sum_rows_partial
 from .kernels.types import PPEMatrix
 
@@ -96,6 +96,9 @@ class JacobiPCG:
         self.p = wp.zeros(n, dtype=f64, device=device)
         self.q = wp.zeros(n, dtype=f64, device=device)
         self.prod = wp.zeros((n, 3), dtype=f64, device=device)
+        self.vectors = K.CGVectors()
+        v = self.vectors
+        v.x, v.b, v.r, v.z, v.p, v.q = self.x, self.b, self.r, self.z, self.p, self.q
         self.sc = wp.zeros(8, dtype=f64, device=device)
         self.flags = wp.zeros(8, dtype=wp.int32, device=device)
         self.reduce = Reducer(3, nchunks, device)
@@ -115,15 +118,14 @@ class JacobiPCG:
 
     def _iteration(self, mat):
         dev = self.device
-        wp.launch(K.cg_matvec, dim=self.n, inputs=[mat, self.p, self.flags],
-                  outputs=[self.q, self.prod], device=dev)
+        wp.launch(K.cg_matvec, dim=self.n, inputs=[mat, self.vectors, self.flags], outputs=[self.prod], device=dev)
         tot = self.reduce(self.prod, self.n, 1)
         wp.launch(K.cg_alpha, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
-        wp.launch(K.cg_update, dim=self.n, inputs=[mat, self.p, self.q, self.sc, self.flags],
-                  outputs=[self.x, self.r, self.z, self.prod], device=dev)
+        wp.launch(K.cg_update, dim=self.n, inputs=[mat, self.vectors, self.sc, self.flags], outputs=[self.prod],
+                  device=dev)
         tot = self.reduce(self.prod, self.n, 2)
         wp.launch(K.cg_beta, dim=1, inputs=[tot, self.sc, self.flags], device=dev)
-        wp.launch(K.cg_direction, dim=self.n, inputs=[self.z, self.sc, self.flags], outputs=[self.p], device=dev)
+        wp.launch(K.cg_direction, dim=self.n, inputs=[self.vectors, self.sc, self.flags], device=dev)
 
     def solve(self, mat: PPEMatrix) -> None:
         """Solve A x = ``self.b`` from the current ``self.x``; the solution is left in ``self.x``.
@@ -137,17 +139,15 @@ class JacobiPCG:
         if self.path == "native":
             self._csr_scratch(mat.offd.size)
             wp.launch(cg_solve_native, dim=1,
-                      inputs=[mat.diag, mat.offd, mat.count, mat.col, self.b, self.n, self.dt],
-                      outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags, *self._csr,
-                               PRECONDITIONERS.index(self.preconditioner)],
+                      inputs=[mat, self.vectors, self.n, self.dt, self.sc, self.flags, self._csr,
+                              PRECONDITIONERS.index(self.preconditioner)],
                       device=dev)
             return
         if self.path == "serial":
-            wp.launch(K.cg_solve_serial, dim=1, inputs=[mat, self.b, self.n, self.dt],
-                      outputs=[self.x, self.r, self.z, self.p, self.q, self.sc, self.flags], device=dev)
+            wp.launch(K.cg_solve_serial, dim=1, inputs=[mat, self.vectors, self.n, self.dt, self.sc, self.flags],
+                      device=dev)
             return
-        wp.launch(K.cg_init, dim=self.n, inputs=[mat, self.b, self.x],
-                  outputs=[self.r, self.z, self.p, self.prod], device=dev)
+        wp.launch(K.cg_init, dim=self.n, inputs=[mat, self.vectors], outputs=[self.prod], device=dev)
         tot = self.reduce(self.prod, self.n, 3)
         wp.launch(K.cg_init_finish, dim=1, inputs=[tot, self.dt, self.n, self.sc, self.flags], device=dev)
         cond = self.flags[3:4]
@@ -163,16 +163,15 @@ class JacobiPCG:
 
     def _csr_scratch(self, capacity: int) -> None:
         """Packed-row (CSR) scratch of the native path, allocated on its first solve."""
-        if self._csr is None or self._csr[2].size < capacity:
+        if self._csr is None or self._csr.ccol.size < capacity:
             dev = self.device
-            # ptr, mid, ccol, cval; then SGS's D^1/2, D^-1/2 r~ and 1/D (float64 vectors)
-            self._csr = (wp.zeros(self.n + 1, dtype=wp.int32, device=dev),
-                         wp.zeros(self.n, dtype=wp.int32, device=dev),
-                         wp.zeros(capacity, dtype=wp.int32, device=dev),
-                         wp.zeros(capacity, dtype=wp.float32, device=dev),
-                         wp.zeros(self.n, dtype=wp.float64, device=dev),
-                         wp.zeros(self.n, dtype=wp.float64, device=dev),
-                         wp.zeros(self.n, dtype=wp.float64, device=dev))
+            c = CSRScratch()
+            c.ptr = wp.zeros(self.n + 1, dtype=wp.int32, device=dev)
+            c.mid = wp.zeros(self.n, dtype=wp.int32, device=dev)
+            c.ccol = wp.zeros(capacity, dtype=wp.int32, device=dev)
+            c.cval = wp.zeros(capacity, dtype=wp.float32, device=dev)
+            c.dh, c.sv, c.di = (wp.zeros(self.n, dtype=wp.float64, device=dev) for _ in range(3))
+            self._csr = c
 
     # -- statistics (host reads) --------------------------------------------
     def stats(self) -> dict[str, float]:

@@ -40,6 +40,19 @@ FAILURES = wp.constant(6)
 SOLVES = wp.constant(7)
 
 
+@wp.struct
+class CGVectors:
+    """The solve's float64 vectors (n,): solution ``x``, right-hand side ``b``, residual ``r``,
+    preconditioned residual ``z``, direction ``p`` and product ``q`` = A p."""
+
+    x: wp.array(dtype=wp.float64)
+    b: wp.array(dtype=wp.float64)
+    r: wp.array(dtype=wp.float64)
+    z: wp.array(dtype=wp.float64)
+    p: wp.array(dtype=wp.float64)
+    q: wp.array(dtype=wp.float64)
+
+
 @wp.func
 def row_product(
     i: int,
@@ -53,34 +66,24 @@ def row_product(
 
 
 @wp.func
-def init_row(
-    i: int,
-    mat: PPEMatrix,
-    b: wp.array(dtype=wp.float64),
-    x: wp.array(dtype=wp.float64),
-    r: wp.array(dtype=wp.float64),
-    z: wp.array(dtype=wp.float64),
-    p: wp.array(dtype=wp.float64),
-) -> wp.vec3d:
+def init_row(i: int, mat: PPEMatrix, v: CGVectors) -> wp.vec3d:
     """Row i of the start: r = b - A x0, z = D^-1 r, p = z; returns (r.z, r.r, b.b) of the row."""
-    ri = b[i] - row_product(i, mat, x)
+    ri = v.b[i] - row_product(i, mat, v.x)
     zi = ri / mat.diag[i]
-    r[i] = ri
-    z[i] = zi
-    p[i] = zi
-    return wp.vec3d(ri * zi, ri * ri, b[i] * b[i])
+    v.r[i] = ri
+    v.z[i] = zi
+    v.p[i] = zi
+    return wp.vec3d(ri * zi, ri * ri, v.b[i] * v.b[i])
 
 
 @wp.func
-def update_row(i: int, alpha: wp.float64, diag: wp.array(dtype=wp.float64), p: wp.array(dtype=wp.float64),
-               q: wp.array(dtype=wp.float64), x: wp.array(dtype=wp.float64), r: wp.array(dtype=wp.float64),
-               z: wp.array(dtype=wp.float64)) -> wp.vec2d:
+def update_row(i: int, alpha: wp.float64, mat: PPEMatrix, v: CGVectors) -> wp.vec2d:
     """Row i of an iteration: x += alpha p, r -= alpha q, z = D^-1 r; returns (r.z, r.r) of the row."""
-    x[i] = x[i] + alpha * p[i]
-    ri = r[i] - alpha * q[i]
-    zi = ri / diag[i]
-    r[i] = ri
-    z[i] = zi
+    v.x[i] = v.x[i] + alpha * v.p[i]
+    ri = v.r[i] - alpha * v.q[i]
+    zi = ri / mat.diag[i]
+    v.r[i] = ri
+    v.z[i] = zi
     return wp.vec2d(ri * zi, ri * ri)
 
 
@@ -112,21 +115,13 @@ def record_solve(it: int, flags: wp.array(dtype=wp.int32)):
 
 
 @wp.kernel
-def cg_init(
-    mat: PPEMatrix,
-    b: wp.array(dtype=wp.float64),
-    x: wp.array(dtype=wp.float64),
-    r: wp.array(dtype=wp.float64),
-    z: wp.array(dtype=wp.float64),
-    p: wp.array(dtype=wp.float64),
-    prod: wp.array2d(dtype=wp.float64),
-):
+def cg_init(mat: PPEMatrix, v: CGVectors, prod: wp.array2d(dtype=wp.float64)):
     """r = b - A x0, z = D^-1 r, p = z; per-row r.z, r.r, b.b."""
     i = wp.tid()
-    v = init_row(i, mat, b, x, r, z, p)
-    prod[i, 0] = v[0]
-    prod[i, 1] = v[1]
-    prod[i, 2] = v[2]
+    t = init_row(i, mat, v)
+    prod[i, 0] = t[0]
+    prod[i, 1] = t[1]
+    prod[i, 2] = t[2]
 
 
 @wp.func
@@ -151,19 +146,13 @@ def cg_init_finish(tot: wp.array(dtype=wp.float64), dt: wp.array(dtype=float), n
 
 
 @wp.kernel
-def cg_matvec(
-    mat: PPEMatrix,
-    p: wp.array(dtype=wp.float64),
-    flags: wp.array(dtype=wp.int32),
-    q: wp.array(dtype=wp.float64),
-    prod: wp.array2d(dtype=wp.float64),
-):
+def cg_matvec(mat: PPEMatrix, v: CGVectors, flags: wp.array(dtype=wp.int32), prod: wp.array2d(dtype=wp.float64)):
     i = wp.tid()
     if flags[DONE] != 0:
         return
-    qi = row_product(i, mat, p)
-    q[i] = qi
-    prod[i, 0] = p[i] * qi
+    qi = row_product(i, mat, v.p)
+    v.q[i] = qi
+    prod[i, 0] = v.p[i] * qi
 
 
 @wp.kernel
@@ -175,23 +164,14 @@ def cg_alpha(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), fl
 
 
 @wp.kernel
-def cg_update(
-    mat: PPEMatrix,
-    p: wp.array(dtype=wp.float64),
-    q: wp.array(dtype=wp.float64),
-    sc: wp.array(dtype=wp.float64),
-    flags: wp.array(dtype=wp.int32),
-    x: wp.array(dtype=wp.float64),
-    r: wp.array(dtype=wp.float64),
-    z: wp.array(dtype=wp.float64),
-    prod: wp.array2d(dtype=wp.float64),
-):
+def cg_update(mat: PPEMatrix, v: CGVectors, sc: wp.array(dtype=wp.float64), flags: wp.array(dtype=wp.int32),
+              prod: wp.array2d(dtype=wp.float64)):
     i = wp.tid()
     if flags[DONE] != 0:
         return
-    v = update_row(i, sc[ALPHA], mat.diag, p, q, x, r, z)
-    prod[i, 0] = v[0]
-    prod[i, 1] = v[1]
+    t = update_row(i, sc[ALPHA], mat, v)
+    prod[i, 0] = t[0]
+    prod[i, 1] = t[1]
 
 
 @wp.kernel
@@ -210,16 +190,11 @@ def cg_beta(tot: wp.array(dtype=wp.float64), sc: wp.array(dtype=wp.float64), fla
 
 
 @wp.kernel
-def cg_direction(
-    z: wp.array(dtype=wp.float64),
-    sc: wp.array(dtype=wp.float64),
-    flags: wp.array(dtype=wp.int32),
-    p: wp.array(dtype=wp.float64),
-):
+def cg_direction(v: CGVectors, sc: wp.array(dtype=wp.float64), flags: wp.array(dtype=wp.int32)):
     i = wp.tid()
     if flags[DONE] != 0:
         return
-    p[i] = z[i] + sc[BETA] * p[i]
+    v.p[i] = v.z[i] + sc[BETA] * v.p[i]
 
 
 @wp.kernel
@@ -228,19 +203,8 @@ def cg_finish(flags: wp.array(dtype=wp.int32)):
 
 
 @wp.kernel
-def cg_solve_serial(
-    mat: PPEMatrix,
-    b: wp.array(dtype=wp.float64),
-    n: int,
-    dt: wp.array(dtype=float),
-    x: wp.array(dtype=wp.float64),
-    r: wp.array(dtype=wp.float64),
-    z: wp.array(dtype=wp.float64),
-    p: wp.array(dtype=wp.float64),
-    q: wp.array(dtype=wp.float64),
-    sc: wp.array(dtype=wp.float64),
-    flags: wp.array(dtype=wp.int32),
-):
+def cg_solve_serial(mat: PPEMatrix, v: CGVectors, n: int, dt: wp.array(dtype=float),
+                    sc: wp.array(dtype=wp.float64), flags: wp.array(dtype=wp.int32)):
     """The whole Jacobi-PCG solve in one launch of one thread (the CPU fast path).
 
     Warp runs CPU kernels on one thread anyway; doing every iteration inside
@@ -251,10 +215,10 @@ def cg_solve_serial(
     rr = wp.float64(0.0)
     bb = wp.float64(0.0)
     for i in range(n):
-        v = init_row(i, mat, b, x, r, z, p)
-        rz += v[0]
-        rr += v[1]
-        bb += v[2]
+        t = init_row(i, mat, v)
+        rz += t[0]
+        rr += t[1]
+        bb += t[2]
     bound = wp.max(sc[TOL2] * bb, absolute_bound(sc, dt, n))
     sc[ABS2] = bound
     it = int(0)
@@ -262,14 +226,14 @@ def cg_solve_serial(
     while not done:
         pq = wp.float64(0.0)
         for i in range(n):
-            qi = row_product(i, mat, p)
-            q[i] = qi
-            pq += p[i] * qi
+            qi = row_product(i, mat, v.p)
+            v.q[i] = qi
+            pq += v.p[i] * qi
         a = ratio_or_zero(rz, pq, pq > wp.float64(0.0))
         rz_new = wp.float64(0.0)
         rr = wp.float64(0.0)
         for i in range(n):
-            u = update_row(i, a, mat.diag, p, q, x, r, z)
+            u = update_row(i, a, mat, v)
             rz_new += u[0]
             rr += u[1]
         beta = ratio_or_zero(rz_new, rz, rz != wp.float64(0.0))
@@ -278,7 +242,7 @@ def cg_solve_serial(
         done = stop_after(rr, bound, it, flags) != 0
         if not done:
             for i in range(n):
-                p[i] = z[i] + beta * p[i]
+                v.p[i] = v.z[i] + beta * v.p[i]
     sc[RZ] = rz
     sc[RR] = rr
     sc[BB] = bb

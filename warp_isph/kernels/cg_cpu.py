@@ -38,29 +38,32 @@ SGS-preconditioned CG in exact arithmetic.
 
 import warp as wp
 
+from .cg import CGVectors
+from .types import PPEMatrix
+
 _SNIPPET = r"""
 const int nn = n;
-const int w = (int)(offd.strides[0] / sizeof(float));
-const int wc = (int)(col.strides[0] / sizeof(int));
-const double* D = diag.data;
-const float* O = offd.data;
-const int* C = col.data;
-const int* cnt = count.data;
-const double* B = b.data;
-double* X = x.data;
-double* R = r.data;
-double* Z = z.data;
-double* P = p.data;
-double* Q = q.data;
+const int w = (int)(mat.offd.strides[0] / sizeof(float));
+const int wc = (int)(mat.col.strides[0] / sizeof(int));
+const double* D = mat.diag.data;
+const float* O = mat.offd.data;
+const int* C = mat.col.data;
+const int* cnt = mat.count.data;
+const double* B = v.b.data;
+double* X = v.x.data;
+double* R = v.r.data;
+double* Z = v.z.data;
+double* P = v.p.data;
+double* Q = v.q.data;
 double* S = sc.data;
 int* F = flags.data;
-int* RP = ptr.data;
-int* MID = mid.data;
-int* CC = ccol.data;
-float* CV = cval.data;
-double* DH = dh.data;
-double* SV = sv.data;
-double* DI = di.data;
+int* RP = csr.ptr.data;
+int* MID = csr.mid.data;
+int* CC = csr.ccol.data;
+float* CV = csr.cval.data;
+double* DH = csr.dh.data;
+double* SV = csr.sv.data;
+double* DI = csr.di.data;
 const bool sgs = precond == 1;
 
 // r0 = b - A x0, packing the rows (SGS: the j < i entries first, then j > i)
@@ -215,57 +218,28 @@ F[7] += 1;
 """
 
 
+@wp.struct
+class CSRScratch:
+    """The native path's scratch: the packed rows (``ptr`` (n + 1,), ``mid`` (n,): a row's first
+    j > i entry under SGS, ``ccol``/``cval`` (capacity,)) and SGS's float64 vectors (n,):
+    ``dh`` = D^1/2, ``sv`` = D^-1/2 r~, ``di`` = 1/D."""
+
+    ptr: wp.array(dtype=wp.int32)
+    mid: wp.array(dtype=wp.int32)
+    ccol: wp.array(dtype=wp.int32)
+    cval: wp.array(dtype=wp.float32)
+    dh: wp.array(dtype=wp.float64)
+    sv: wp.array(dtype=wp.float64)
+    di: wp.array(dtype=wp.float64)
+
+
 @wp.func_native(_SNIPPET)
-def _pcg_native(
-    diag: wp.array(dtype=wp.float64),
-    offd: wp.array2d(dtype=wp.float32),
-    count: wp.array(dtype=wp.int32),
-    col: wp.array2d(dtype=wp.int32),
-    b: wp.array(dtype=wp.float64),
-    n: int,
-    dt: wp.array(dtype=float),
-    x: wp.array(dtype=wp.float64),
-    r: wp.array(dtype=wp.float64),
-    z: wp.array(dtype=wp.float64),
-    p: wp.array(dtype=wp.float64),
-    q: wp.array(dtype=wp.float64),
-    sc: wp.array(dtype=wp.float64),
-    flags: wp.array(dtype=wp.int32),
-    ptr: wp.array(dtype=wp.int32),
-    mid: wp.array(dtype=wp.int32),
-    ccol: wp.array(dtype=wp.int32),
-    cval: wp.array(dtype=wp.float32),
-    dh: wp.array(dtype=wp.float64),
-    sv: wp.array(dtype=wp.float64),
-    di: wp.array(dtype=wp.float64),
-    precond: int,
-): ...
+def _pcg_native(mat: PPEMatrix, v: CGVectors, n: int, dt: wp.array(dtype=float), sc: wp.array(dtype=wp.float64),
+                flags: wp.array(dtype=wp.int32), csr: CSRScratch, precond: int): ...
 
 
 @wp.kernel
-def cg_solve_native(
-    diag: wp.array(dtype=wp.float64),
-    offd: wp.array2d(dtype=wp.float32),
-    count: wp.array(dtype=wp.int32),
-    col: wp.array2d(dtype=wp.int32),
-    b: wp.array(dtype=wp.float64),
-    n: int,
-    dt: wp.array(dtype=float),
-    x: wp.array(dtype=wp.float64),
-    r: wp.array(dtype=wp.float64),
-    z: wp.array(dtype=wp.float64),
-    p: wp.array(dtype=wp.float64),
-    q: wp.array(dtype=wp.float64),
-    sc: wp.array(dtype=wp.float64),
-    flags: wp.array(dtype=wp.int32),
-    ptr: wp.array(dtype=wp.int32),
-    mid: wp.array(dtype=wp.int32),
-    ccol: wp.array(dtype=wp.int32),
-    cval: wp.array(dtype=wp.float32),
-    dh: wp.array(dtype=wp.float64),
-    sv: wp.array(dtype=wp.float64),
-    di: wp.array(dtype=wp.float64),
-    precond: int,
-):
+def cg_solve_native(mat: PPEMatrix, v: CGVectors, n: int, dt: wp.array(dtype=float), sc: wp.array(dtype=wp.float64),
+                    flags: wp.array(dtype=wp.int32), csr: CSRScratch, precond: int):
     """The whole PCG solve, one launch of one thread (CPU only); precond 0 Jacobi, 1 SGS."""
-    _pcg_native(diag, offd, count, col, b, n, dt, x, r, z, p, q, sc, flags, ptr, mid, ccol, cval, dh, sv, di, precond)
+    _pcg_native(mat, v, n, dt, sc, flags, csr, precond)
