@@ -37,7 +37,7 @@ from .timestep import check_step, stable_dt, time_scale
 from .sph import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
 from .threads import RowLauncher, resolve_threads
 from .kernels.counters import FOLD_MAX
-from .kernels.types import PPEMatrix, ppe_matrix, sph_constants
+from .kernels.types import PPEMatrix, pairs, ppe_matrix, sph_constants
 
 
 log = logging.getLogger(__name__)
@@ -94,6 +94,8 @@ class SolverISPH:
         self.rows = RowLauncher(dev, resolve_threads(cfg.threads))
         self.nbr_count = z(wp.int32)
         self.nbr_index = z(wp.int32, (n, self.max_nbrs))
+        # the pair passes' common argument: the neighbour lists, the fluid count and the constants
+        self.pairs = pairs(self.nbr_count, self.nbr_index, model.n_fluid, self.sph)
         self.overflow = z(wp.int32, 1)
         self.x_star = z(wp.vec3)
         self.acc_visc = z(wp.vec3)
@@ -230,8 +232,7 @@ class SolverISPH:
         wp.launch(KS.particle_volume, dim=self.n, inputs=[state_out.particle_rho, m.n_fluid, m.particle_mass,
                                                           m.rho_ref], outputs=[self.volume], device=self.device)
         self.rows.launch(KSH.shift_compute, self.n, split=m.n_fluid,
-                  inputs=[state_out.particle_x, state_out.particle_v, self.volume, m.n_fluid,
-                          self.nbr_count, self.nbr_index, self.dirichlet, self.sph,
+                  inputs=[state_out.particle_x, state_out.particle_v, self.volume, self.pairs, self.dirichlet,
                           self._w_dx, coef, 0.2 * m.spacing, self.plane_normal, self._box_lo, self._box_hi,
                           self._box_axes],
                   outputs=[self.shift_dr, self.shift_v])
@@ -252,18 +253,16 @@ class SolverISPH:
         m = self.model
         # without viscosity the predictor has no pair loop: too short to be worth a split
         self.rows.launch(KS.predict, self.n, split=m.n_fluid if m.viscosity > 0.0 else 0,
-                  inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, m.n_fluid,
-                          self.nbr_count, self.nbr_index, self.sph, m.viscosity, control.frame, self.dt,
+                  inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.pairs,
+                          m.viscosity, control.frame, self.dt,
                           self.plane_normal, self.scheme.predictor_theta, self.config.side_wall_damping,
                           float(self._wall_neumann)],
                   outputs=[self.x_star, state_out.particle_v_star, self.acc_visc])
 
     def _density(self, state_out: State, control: Control) -> None:
         """Density and velocity divergence at r*, then free-surface / dry-wall rows."""
-        m, dev, n, nf = self.model, self.device, self.n, self.model.n_fluid
-        cnt, idx = self.nbr_count, self.nbr_index
-        self.rows.launch(KS.density, n,
-                         [self.x_star, state_out.particle_v_star, nf, cnt, idx, self.sph, self._contact_q],
+        m, dev, n, nf, pr = self.model, self.device, self.n, self.model.n_fluid, self.pairs
+        self.rows.launch(KS.density, n, [self.x_star, state_out.particle_v_star, pr, self._contact_q],
                          [self.rho_star, self.div_v, self.fluid_nbrs, self.liquid])
         wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest], outputs=[self.ratio], device=dev)
         wp.launch(KS.particle_volume, dim=n, inputs=[self.rho_star, nf, m.particle_mass, m.rho_ref],
@@ -271,29 +270,27 @@ class SolverISPH:
         sf = self.surface
         measure = self.ratio
         if self.scheme.free_surface == "divergence":
-            self.rows.launch(KS.div_position, n, [self.x_star, self.volume, cnt, idx, self.sph],
+            self.rows.launch(KS.div_position, n, [self.x_star, self.volume, pr],
                              [self.surface_measure])
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
-                  inputs=[self.ratio, measure, self.fluid_nbrs, nf, cnt, idx, sf.surface,
+                  inputs=[self.ratio, measure, self.fluid_nbrs, pr, sf.surface,
                           sf.wall, 1 - self._wall_neumann, self.liquid, sf.liquid, sf.min_fluid_neighbours],
                   outputs=[self.dirichlet], device=dev)
         if sf.second > 0.0:
             wp.launch(KS.classify_near_surface, dim=n,
-                      inputs=[self.ratio, nf, cnt, idx, sf.second],
+                      inputs=[self.ratio, pr, sf.second],
                       outputs=[self.dirichlet], device=dev)
         wp.launch(KS.surface_pressure, dim=n,
-                  inputs=[self.x_star, state_out.particle_v_star, self.dirichlet, nf, cnt, idx, self.sph, m.spacing,
+                  inputs=[self.x_star, state_out.particle_v_star, self.dirichlet, pr, m.spacing,
                           self._r_top, self._r_second, control.frame, self.liquid],
                   outputs=[self.p_dir], device=dev)
 
     def _assemble(self, state_in: State, state_out: State, control: Control) -> None:
-        m = self.model
         self.rows.launch(KS.assemble_ppe, self.n,
-                  inputs=[self.x_star, self.rho_star, m.n_fluid, self.nbr_count, self.nbr_index, self.dirichlet,
-                          self.p_dir, state_in.particle_p, self.rho_rest, self.div_v, self._w_div, self._w_rho,
-                          self._dt_rho, self._rho_near, self.sph, self.dt,
-                          self._wall_neumann, control.frame],
+                  inputs=[self.x_star, self.rho_star, self.pairs, self.dirichlet, self.p_dir, state_in.particle_p,
+                          self.rho_rest, self.div_v, self._w_div, self._w_rho, self._dt_rho, self._rho_near,
+                          self.dt, self._wall_neumann, control.frame],
                   outputs=[self.ppe, self.cg.b, self.cg.x])
 
     def ppe_matrix(self) -> PPEMatrix:
@@ -332,7 +329,7 @@ class SolverISPH:
         self.rows.launch(KS.correct, self.n, split=m.n_fluid, counter=self.wall_hits,
                   inputs=[state_in.particle_x, state_in.particle_v, self.x_star, state_out.particle_v_star,
                           self.rho_star,
-                          self.cg.x, self.p_term, m.n_fluid, self.nbr_count, self.nbr_index, self.sph, self.dt,
+                          self.cg.x, self.p_term, self.pairs, self.dt,
                           self._box_lo, self._box_hi, self._box_axes],
                   outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
                            state_out.particle_p])
@@ -342,8 +339,8 @@ class SolverISPH:
         # one launch: the pair loops are the wall rows', a small share of the particles
         wp.launch(wall_loads, dim=self.n, device=self.device,
                   inputs=[0, state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.x_star,
-                          self.rho_star, state_out.particle_p, state_out.particle_x, m.n_fluid, self.nbr_count,
-                          self.nbr_index, self.sph, m.viscosity, self.ref],
+                          self.rho_star, state_out.particle_p, state_out.particle_x, self.pairs, m.viscosity,
+                          self.ref],
                   outputs=[self.load_rows])
         self.load_reduce(self.load_rows, self.n)
 

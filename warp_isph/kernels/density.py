@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import beyond_support, kernel_grad_factor, kernel_w, kernel_w_grad_factor, pair_density
-from .types import SphConstants
+from .types import Pairs
 
 
 @wp.kernel
@@ -12,10 +12,7 @@ def density(
     offset: int,
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    sph: SphConstants,
+    pr: Pairs,
     contact_q: float,
     rho: wp.array(dtype=float),
     div_v: wp.array(dtype=float),
@@ -34,6 +31,7 @@ def density(
     V = m / rho_ref: 1 inside the liquid and next to a wall, the flat-lattice
     values at a free surface, small for a splash against a wall."""
     i = wp.tid() + offset
+    sph = pr.sph
     xi = x[i]
     vi = v[i]
     w0 = sph.mass * kernel_w(0.0, sph.inv_h, sph.alpha, sph.kind)
@@ -41,8 +39,8 @@ def density(
     sw = float(0.0)
     d = float(0.0)
     nf = int(0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
+    for k in range(pr.count[i]):
+        j = pr.index[i, k]
         rij = xi - x[j]
         if beyond_support(rij, sph.inv_h):
             continue
@@ -50,7 +48,7 @@ def density(
         w, f = kernel_w_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
         s += sph.mass * w
         d += wp.dot(v[j] - vi, rij) * f
-        if j < n_fluid:
+        if j < pr.n_fluid:
             # q as the kernels compute it (a contact at q = 2 - 1 ulp must also have a PPE weight)
             if wp.sqrt(r2) * sph.inv_h < contact_q:
                 nf += 1
@@ -67,18 +65,17 @@ def div_position(
     offset: int,
     x: wp.array(dtype=wp.vec3),
     volume: wp.array(dtype=float),
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    sph: SphConstants,
+    pr: Pairs,
     out: wp.array(dtype=float),
 ):
     """div r = -sum_j V_j r_ij . grad_i W_ij (= dimension inside the liquid); V from
     :func:`particle_volume`."""
     i = wp.tid() + offset
+    sph = pr.sph
     xi = x[i]
     s = float(0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
+    for k in range(pr.count[i]):
+        j = pr.index[i, k]
         rij = xi - x[j]
         r2 = wp.dot(rij, rij)
         s -= volume[j] * r2 * kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)

@@ -13,7 +13,7 @@ columns 0-2 pressure force, 3-5 viscous force, 6-8 pressure moment,
 
 import warp as wp
 
-from .types import SphConstants
+from .types import Pairs
 from .sph import kernel_grad, viscous_coefficient
 
 LOAD_COLUMNS = 16
@@ -36,17 +36,15 @@ def wall_loads(
     rho_star: wp.array(dtype=float),
     p: wp.array(dtype=float),
     x_new: wp.array(dtype=wp.vec3),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    sph: SphConstants,
+    pr: Pairs,
     nu: float,
     ref: wp.vec3,
     out: wp.array2d(dtype=wp.float64),
 ):
     i = wp.tid() + offset
+    sph = pr.sph
     zero = wp.vec3(0.0, 0.0, 0.0)
-    if i < n_fluid:
+    if i < pr.n_fluid:
         put3(out, i, 0, zero)
         put3(out, i, 3, zero)
         put3(out, i, 6, zero)
@@ -58,9 +56,9 @@ def wall_loads(
     pi_term = p[i] / (sph.rho_ref * sph.rho_ref)
     fp = wp.vec3(0.0, 0.0, 0.0)
     fv = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        if j < n_fluid:
+    for k in range(pr.count[i]):
+        j = pr.index[i, k]
+        if j < pr.n_fluid:
             # pressure pair at the predicted positions (walls do not move)
             rho_j = rho_star[j]
             rij = xi - x_star[j]

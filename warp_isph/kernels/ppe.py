@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import beyond_support, laplacian_weight, pair_density
-from .types import FrameMotion, PPEMatrix, ROW_OUT, ROW_UNKNOWN, SphConstants, body_force
+from .types import FrameMotion, Pairs, PPEMatrix, ROW_OUT, ROW_UNKNOWN, body_force
 
 
 @wp.kernel
@@ -12,9 +12,7 @@ def assemble_ppe(
     offset: int,
     x: wp.array(dtype=wp.vec3),
     rho: wp.array(dtype=float),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
+    pr: Pairs,
     dirichlet: wp.array(dtype=wp.int32),
     p_dir: wp.array(dtype=float),
     p_prev: wp.array(dtype=float),
@@ -24,7 +22,6 @@ def assemble_ppe(
     w_rho: float,
     dt_rho: float,
     rho_near_surface: float,
-    sph: SphConstants,
     dt: wp.array(dtype=float),
     wall_neumann: int,
     frame: wp.array(dtype=FrameMotion),
@@ -72,7 +69,8 @@ def assemble_ppe(
     Wall particles out of the problem (flag 4) are left out of every row.
     """
     i = wp.tid() + offset
-    count = nbr_count[i]
+    sph = pr.sph
+    count = pr.count[i]
     if dirichlet[i] != ROW_UNKNOWN:
         mat.diag[i] = wp.float64(1.0)
         rhs[i] = wp.float64(p_dir[i])
@@ -80,7 +78,7 @@ def assemble_ppe(
         mat.count[i] = 0
         return
     xi = x[i]
-    rho_i = pair_density(i, n_fluid, rho, sph.rho_ref)
+    rho_i = pair_density(i, pr.n_fluid, rho, sph.rho_ref)
     # the diagonal sums the very float64 values stored off the diagonal, so that a row of a
     # completely filled tank sums to zero in float64 and the singular matrix stays positive
     # semi-definite (a float32 sum left the rows off by ~1e-7 relative: an eigenvalue of
@@ -89,19 +87,19 @@ def assemble_ppe(
     bd = float(0.0)
     near = float(1.0)
     m = int(0)
-    neumann = wall_neumann != 0 and i >= n_fluid
+    neumann = wall_neumann != 0 and i >= pr.n_fluid
     bn = float(0.0)
     for k in range(count):
-        j = nbr_index[i, k]
+        j = pr.index[i, k]
         dj = dirichlet[j]
         if dj == ROW_OUT:
             continue
-        if neumann and j >= n_fluid:
+        if neumann and j >= pr.n_fluid:
             continue
         rij = xi - x[j]
         if beyond_support(rij, sph.inv_h):
             continue
-        rho_j = pair_density(j, n_fluid, rho, sph.rho_ref)
+        rho_j = pair_density(j, pr.n_fluid, rho, sph.rho_ref)
         w = laplacian_weight(rij, rho_i, rho_j, sph.mass, sph.inv_h, sph.alpha, sph.kind, sph.eta2)
         if w == 0.0:
             continue
@@ -110,7 +108,7 @@ def assemble_ppe(
             bn += w * wp.dot(body_force(frame[0], 0.5 * (xi + x[j]), wp.vec3(0.0, 0.0, 0.0)), rij)
         if dj != ROW_UNKNOWN:
             bd += w * p_dir[j]
-            if j < n_fluid and w > 0.0:
+            if j < pr.n_fluid and w > 0.0:
                 near = rho_near_surface
         else:
             mat.offd[i, m] = -w

@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import beyond_support, kernel_grad, pair_density, viscous_coefficient
-from .types import FrameMotion, SphConstants, body_force
+from .types import FrameMotion, Pairs, body_force
 
 
 @wp.kernel
@@ -13,10 +13,7 @@ def predict(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     rho: wp.array(dtype=float),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    sph: SphConstants,
+    pr: Pairs,
     nu: float,
     frame: wp.array(dtype=FrameMotion),
     dt: wp.array(dtype=float),
@@ -48,7 +45,8 @@ def predict(
     update the amplification factor per step has determinant 1 - (1 - theta) k dt^2
     ... exactly 1 at theta = 1/2, 1 - k dt^2 / 2 at theta = 1: numerical damping)."""
     i = wp.tid() + offset
-    if i >= n_fluid:
+    sph = pr.sph
+    if i >= pr.n_fluid:
         x_star[i] = x[i]
         fw = body_force(frame[0], x[i], wp.vec3(0.0, 0.0, 0.0))
         fw = fw - wp.dot(fw, plane_normal) * plane_normal
@@ -59,17 +57,17 @@ def predict(
     rho_i = rho[i]
     a = wp.vec3(0.0, 0.0, 0.0)
     if nu > 0.0:
-        for k in range(nbr_count[i]):
-            j = nbr_index[i, k]
+        for k in range(pr.count[i]):
+            j = pr.index[i, k]
             rij = xi - x[j]
             if beyond_support(rij, sph.inv_h):
                 continue
             r2 = wp.dot(rij, rij)
-            rho_j = pair_density(j, n_fluid, rho, sph.rho_ref)
+            rho_j = pair_density(j, pr.n_fluid, rho, sph.rho_ref)
             s = rho_i + rho_j
             # eq. (24) with mu = rho nu; walls are no-slip (velocity 0 in the tank frame)
             vj = wp.vec3(0.0, 0.0, 0.0)
-            if j < n_fluid:
+            if j < pr.n_fluid:
                 vj = v[j]
             a += viscous_coefficient(r2, s, sph.mass, nu, sph.inv_h, sph.alpha, sph.kind, sph.eta2) * (vi - vj)
     acc_visc[i] = a
@@ -103,10 +101,7 @@ def correct(
     rho_star: wp.array(dtype=float),
     p_solve: wp.array(dtype=wp.float64),
     p_term: wp.array(dtype=float),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    sph: SphConstants,
+    pr: Pairs,
     dt: wp.array(dtype=float),
     box_lo: wp.vec3,
     box_hi: wp.vec3,
@@ -121,18 +116,19 @@ def correct(
     the position update (8) is trapezoidal, r_n+1 = r_n + (u_n + u_n+1) dt / 2.
     ``p_term``: p / rho^2 of every particle (:func:`pressure_term`)."""
     i = wp.tid() + offset
+    sph = pr.sph
     p_i = float(p_solve[i])
     p_out[i] = p_i
     rho_out[i] = rho_star[i]
-    if i >= n_fluid:
+    if i >= pr.n_fluid:
         x_out[i] = x[i]
         v_out[i] = wp.vec3(0.0, 0.0, 0.0)
         return
     xi = x_star[i]
     pi_term = p_term[i]
     a = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
+    for k in range(pr.count[i]):
+        j = pr.index[i, k]
         rij = xi - x_star[j]
         a -= sph.mass * (pi_term + p_term[j]) * kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
     vn = v_star[i] + a * dt[0]

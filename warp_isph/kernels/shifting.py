@@ -19,7 +19,7 @@ outwards. A shift is at most ``max_shift`` and never leaves the tank box.
 import warp as wp
 
 from .sph import beyond_support, kernel_w_grad_factor
-from .types import ROW_UNKNOWN, SphConstants
+from .types import Pairs, ROW_UNKNOWN
 
 
 @wp.kernel
@@ -28,11 +28,8 @@ def shift_compute(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     volume: wp.array(dtype=float),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
+    pr: Pairs,
     dirichlet: wp.array(dtype=wp.int32),
-    sph: SphConstants,
     w_dx: float,
     coef: float,
     max_shift: float,
@@ -46,10 +43,11 @@ def shift_compute(
     """coef = A h dt [m s]; w_dx = W(dx); volume: V_j = m / rho_j (m / rho_ref for walls);
     writes the shift and the carried velocity."""
     i = wp.tid() + offset
+    sph = pr.sph
     vi = v[i]
     dr_out[i] = wp.vec3(0.0, 0.0, 0.0)
     v_out[i] = vi
-    if i >= n_fluid:
+    if i >= pr.n_fluid:
         return
     xi = x[i]
     gc = wp.vec3(0.0, 0.0, 0.0)
@@ -61,16 +59,16 @@ def shift_compute(
     gu2 = wp.vec3(0.0, 0.0, 0.0)
     near = dirichlet[i] != ROW_UNKNOWN
     inv_wdx = 1.0 / w_dx
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        if j < n_fluid and dirichlet[j] != ROW_UNKNOWN:
+    for k in range(pr.count[i]):
+        j = pr.index[i, k]
+        if j < pr.n_fluid and dirichlet[j] != ROW_UNKNOWN:
             near = True
         rij = xi - x[j]
         if beyond_support(rij, sph.inv_h):
             continue
         w, f = kernel_w_grad_factor(wp.dot(rij, rij), sph.inv_h, sph.alpha, sph.kind)
         gv = rij * (volume[j] * f)      # V_j grad W_ij
-        if j < n_fluid:
+        if j < pr.n_fluid:
             du = v[j] - vi
             gu0 += du[0] * gv
             gu1 += du[1] * gv

@@ -4,7 +4,7 @@
 import warp as wp
 
 from .sph import kernel_grad
-from .types import FrameMotion, ROW_NEAR_SURFACE, ROW_OUT, ROW_SURFACE, ROW_UNKNOWN, SphConstants, body_force
+from .types import FrameMotion, Pairs, ROW_NEAR_SURFACE, ROW_OUT, ROW_SURFACE, ROW_UNKNOWN, body_force
 
 
 @wp.kernel
@@ -12,9 +12,7 @@ def classify(
     ratio: wp.array(dtype=float),
     surface_measure: wp.array(dtype=float),
     fluid_neighbours: wp.array(dtype=wp.int32),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
+    pr: Pairs,
     threshold: float,
     density_threshold: float,
     via_walls: int,
@@ -41,7 +39,7 @@ def classify(
     coupled to each other) and a wall neighbour has contact.
     """
     i = wp.tid()
-    if i < n_fluid:
+    if i < pr.n_fluid:
         flag = ROW_UNKNOWN
         if surface_measure[i] < threshold or liquid[i] < liquid_threshold:
             flag = ROW_SURFACE
@@ -54,9 +52,9 @@ def classify(
         return
     active = fluid_neighbours[i] > 0
     if not active and via_walls != 0:
-        for k in range(nbr_count[i]):
-            j = nbr_index[i, k]
-            if j >= n_fluid and fluid_neighbours[j] > 0:
+        for k in range(pr.count[i]):
+            j = pr.index[i, k]
+            if j >= pr.n_fluid and fluid_neighbours[j] > 0:
                 active = True
     if active:
         dirichlet[i] = wp.int32(ROW_UNKNOWN)
@@ -67,9 +65,7 @@ def classify(
 @wp.kernel
 def classify_near_surface(
     ratio: wp.array(dtype=float),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
+    pr: Pairs,
     threshold: float,
     dirichlet: wp.array(dtype=wp.int32),
 ):
@@ -77,11 +73,11 @@ def classify_near_surface(
     free-surface particle. Its support is still cut by the surface, so its PPE
     row would miss the pressure beyond it; it gets a Dirichlet value too (2)."""
     i = wp.tid()
-    if i >= n_fluid or dirichlet[i] != ROW_UNKNOWN or ratio[i] >= threshold:
+    if i >= pr.n_fluid or dirichlet[i] != ROW_UNKNOWN or ratio[i] >= threshold:
         return
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
-        if j < n_fluid and dirichlet[j] == ROW_SURFACE:
+    for k in range(pr.count[i]):
+        j = pr.index[i, k]
+        if j < pr.n_fluid and dirichlet[j] == ROW_SURFACE:
             dirichlet[i] = wp.int32(ROW_NEAR_SURFACE)
             return
 
@@ -91,10 +87,7 @@ def surface_pressure(
     x: wp.array(dtype=wp.vec3),
     v: wp.array(dtype=wp.vec3),
     dirichlet: wp.array(dtype=wp.int32),
-    n_fluid: int,
-    nbr_count: wp.array(dtype=wp.int32),
-    nbr_index: wp.array2d(dtype=wp.int32),
-    sph: SphConstants,
+    pr: Pairs,
     spacing: float,
     r_top: float,
     r_second: float,
@@ -120,14 +113,15 @@ def surface_pressure(
     momentum exactly. Dry wall particles get p = 0.
     """
     i = wp.tid()
-    if dirichlet[i] == ROW_UNKNOWN or i >= n_fluid:
+    sph = pr.sph
+    if dirichlet[i] == ROW_UNKNOWN or i >= pr.n_fluid:
         p_dir[i] = 0.0
         return
     depth = spacing * wp.clamp(0.5 + (liquid[i] - r_top) / (r_second - r_top), 0.0, 2.0)
     xi = x[i]
     c = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(nbr_count[i]):
-        j = nbr_index[i, k]
+    for k in range(pr.count[i]):
+        j = pr.index[i, k]
         c += kernel_grad(xi - x[j], sph.inv_h, sph.alpha, sph.kind)
     c = c * (sph.mass / sph.rho_ref)
     lc = wp.length(c)

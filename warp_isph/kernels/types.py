@@ -40,6 +40,26 @@ def sph_constants(mass: float, rho_ref: float, inv_h: float, alpha: float, kind:
 
 
 @wp.struct
+class Pairs:
+    """What every pair pass reads besides the fields: the neighbour lists (``count`` (n,),
+    ``index`` (n, width) int32, built at the start-of-step positions with a skin), the
+    number of fluid particles ``n_fluid`` (particles from it on are walls) and the pair
+    sums' constants ``sph``."""
+
+    count: wp.array(dtype=wp.int32)
+    index: wp.array2d(dtype=wp.int32)
+    n_fluid: int
+    sph: SphConstants
+
+
+def pairs(count: wp.array, index: wp.array, n_fluid: int, sph: SphConstants) -> Pairs:
+    """A :class:`Pairs` over these neighbour lists (host side)."""
+    pr = Pairs()
+    pr.count, pr.index, pr.n_fluid, pr.sph = count, index, int(n_fluid), sph
+    return pr
+
+
+@wp.struct
 class PPEMatrix:
     """The step's pressure Poisson matrix in compact fixed-width rows: row i is ``diag[i]``
     (n,) float64 on the diagonal and ``offd[i, k]`` (n, width) float32 at column
