@@ -76,13 +76,15 @@ class SurfaceExtractor:
         free surface; empty arrays where it has none (a completely filled tank)."""
         wp = self.wp
         from warp_isph.kernels.probes import colour_samples
+        from warp_isph.kernels.types import sph_constants
 
         pts = np.concatenate([np.asarray(fluid_positions, dtype=np.float32).reshape(-1, 3), self.walls])
         x = wp.array(pts, dtype=wp.vec3, device=self.device)
         self.grid.build(x, 2.0 * self.h)
         wp.launch(colour_samples, dim=self.samples.shape, device=self.device,
-                  inputs=[self.grid.id, x, 1.0, len(fluid_positions), self.dx ** self.dim, 1.0 / self.h,
-                          self.alpha, self.kind, self.base, wp.vec3(0.0, 0.0, 1.0), self.dx],
+                  inputs=[self.grid.id, x, len(fluid_positions),
+                          sph_constants(self.dx ** self.dim, 1.0, 1.0 / self.h, self.alpha, self.kind), self.base,
+                          wp.vec3(0.0, 0.0, 1.0), self.dx],
                   outputs=[self.samples])
         field = self.samples.numpy().reshape(self.counts)
         # where three walls meet the walls' share of the support passes the correction's bound

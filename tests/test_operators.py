@@ -44,7 +44,7 @@ wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # Warp >= 1.19: silence co
 
 from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank  # noqa: E402
 from warp_isph.kernels import neighbours as KN  # noqa: E402
-from warp_isph.kernels.sph import kernel_dwdr, kernel_grad, kernel_w  # noqa: E402
+from warp_isph.kernels.sph import kernel_grad, kernel_w, kernel_w_grad_factor  # noqa: E402
 from warp_isph.kernels.types import pairs, sph_constants  # noqa: E402
 from warp_isph.operators import SPHOperators  # noqa: E402
 from warp_isph.sph import kernel_alpha, kernel_id, kernel_values  # noqa: E402
@@ -63,7 +63,9 @@ def _eval_kernel(r: wp.array(dtype=float), inv_h: float, alpha: float, kind: int
                  w: wp.array(dtype=float), dw: wp.array(dtype=float)):
     i = wp.tid()
     w[i] = kernel_w(r[i], inv_h, alpha, kind)
-    dw[i] = kernel_dwdr(r[i], inv_h, alpha, kind)
+    # the passes' gradient factor F = (dW/dr) / r, from the same square root as W
+    wk, f = kernel_w_grad_factor(r[i] * r[i], inv_h, alpha, kind)
+    dw[i] = f * r[i]
 
 
 @wp.kernel
@@ -207,7 +209,7 @@ def test_kernel_normalisation(name, dim):
 
 @pytest.mark.parametrize("name,dim", KERNEL_CASES)
 def test_kernel_warp_matches_numpy_and_fd(name, dim):
-    """kernel_w equals the numpy twin; kernel_dwdr equals a central difference of W.
+    """kernel_w equals the numpy twin; r F(r^2) (kernel_w_grad_factor) equals a central difference of W.
 
     Warp evaluates in float32 (relative error ~1e-7 of alpha); the central
     difference (step 1e-5 h, float64) has truncation error

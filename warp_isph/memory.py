@@ -36,9 +36,15 @@ def check_fits(n: int, max_neighbours: int, device, spacing: float) -> None:
                         "memory scales with 1/spacing^dim) or a device with more memory")
 
 
+def _ours(v) -> bool:
+    """A warp_isph object, or an instance of one of its Warp structs (whose class Warp derives
+    from the declared one)."""
+    return any(c.__module__.startswith("warp_isph") for c in type(v).__mro__)
+
+
 def held_bytes(obj, _seen: set | None = None) -> int:
     """Bytes of the Warp arrays held by ``obj`` and by the warp_isph objects it holds (attributes,
-    and lists, tuples and dicts of them), each array counted once."""
+    and lists, tuples and dicts of them; the fields of its Warp structs), each array counted once."""
     import warp as wp
 
     seen = set() if _seen is None else _seen
@@ -51,7 +57,7 @@ def held_bytes(obj, _seen: set | None = None) -> int:
             if isinstance(v, wp.array):
                 seen.add(id(v))
                 total += v.capacity
-            elif hasattr(v, "__dict__") and not isinstance(v, type) and type(v).__module__.startswith("warp_isph"):
+            elif hasattr(v, "__dict__") and not isinstance(v, type) and _ours(v):
                 seen.add(id(v))
                 total += held_bytes(v, seen)
     return total

@@ -87,8 +87,8 @@ class ProbeSet:
         out: dict[str, float] = {}
         if self.waves:
             wp.launch(KP.colour_samples, dim=(len(self.waves), self.n_samples),
-                      inputs=[s.grid.id, state.particle_x, m.rho_ref, m.n_fluid, m.particle_mass,
-                              s.inv_h, s.alpha, s.kind, self._base, wp.vec3(0.0, 0.0, 1.0), self.dz],
+                      inputs=[s.grid.id, state.particle_x, m.n_fluid, s.sph, self._base, wp.vec3(0.0, 0.0, 1.0),
+                              self.dz],
                       outputs=[self._samples], device=m.device)
             wp.launch(KP.surface_from_samples, dim=len(self.waves),
                       inputs=[self._samples, self.n_samples, self.dz], outputs=[self._surface], device=m.device)
@@ -98,7 +98,7 @@ class ProbeSet:
         if self.pressures:
             wp.launch(KP.point_pressure, dim=len(self.pressures),
                       inputs=[s.grid.id, state.particle_x, state.particle_rho, state.particle_p, m.n_fluid,
-                              m.particle_mass, m.rho_ref, s.inv_h, s.alpha, s.kind, s.plane_normal, self._points],
+                              s.sph, s.plane_normal, self._points],
                       outputs=[self._pvals], device=m.device)
             pv = self._pvals.numpy()
             for k, pr in enumerate(self.pressures):

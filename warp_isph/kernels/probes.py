@@ -3,6 +3,7 @@
 import warp as wp
 
 from .sph import kernel_w
+from .types import SphConstants
 
 
 @wp.func
@@ -16,12 +17,8 @@ def wall_corrected_colour(c: float, c_wall: float):
 def colour_samples(
     grid: wp.uint64,
     x: wp.array(dtype=wp.vec3),
-    rho_ref: float,
     n_fluid: int,
-    mass: float,
-    inv_h: float,
-    alpha: float,
-    kind: int,
+    sph: SphConstants,
     base: wp.array(dtype=wp.vec3),
     up: wp.vec3,
     dz: float,
@@ -29,7 +26,8 @@ def colour_samples(
 ):
     """Liquid colour function c = sum_j V_j W at sample s of probe line p.
 
-    V_j = m / rho_ref, the particle's volume in the incompressible liquid.
+    V_j = m / rho_ref, the particle's volume in the incompressible liquid (``sph``: the pair
+    constants; ``eta2`` is not read).
     With the summation density, m / rho_j, the particles at the surface (whose summation density
     is cut by it to ~0.7 rho_ref) count ~1.4x their volume and lift the
     c = 1/2 crossing by about a third of a spacing after the first step.
@@ -42,13 +40,13 @@ def colour_samples(
     """
     p, s = wp.tid()
     q = base[p] + up * (dz * float(s))
-    radius = 2.0 / inv_h
+    radius = 2.0 / sph.inv_h
     c = float(0.0)
     c_wall = float(0.0)
     query = wp.hash_grid_query(grid, q, radius)
     j = int(0)
     while wp.hash_grid_query_next(query, j):
-        w = mass / rho_ref * kernel_w(wp.length(q - x[j]), inv_h, alpha, kind)
+        w = sph.mass / sph.rho_ref * kernel_w(wp.length(q - x[j]), sph.inv_h, sph.alpha, sph.kind)
         if j < n_fluid:
             c += w
         else:
@@ -86,11 +84,7 @@ def point_pressure(
     rho: wp.array(dtype=float),
     pressure: wp.array(dtype=float),
     n_fluid: int,
-    mass: float,
-    rho_ref: float,
-    inv_h: float,
-    alpha: float,
-    kind: int,
+    sph: SphConstants,
     plane_normal: wp.vec3,
     points: wp.array(dtype=wp.vec3),
     out: wp.array(dtype=float),
@@ -111,7 +105,7 @@ def point_pressure(
     """
     p = wp.tid()
     q = points[p]
-    radius = 2.0 / inv_h
+    radius = 2.0 / sph.inv_h
     s0 = float(0.0)
     s1 = wp.vec3(0.0, 0.0, 0.0)
     s2 = wp.mat33(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -123,17 +117,17 @@ def point_pressure(
     j = int(0)
     while wp.hash_grid_query_next(query, j):
         d = x[j] - q
-        wk = kernel_w(wp.length(d), inv_h, alpha, kind)
+        wk = kernel_w(wp.length(d), sph.inv_h, sph.alpha, sph.kind)
         if j < n_fluid:
-            w = mass / rho[j] * wk
+            w = sph.mass / rho[j] * wk
             s0 += w
             s1 += w * d
             s2 += w * wp.outer(d, d)
             r0 += w * pressure[j]
             r1 += w * pressure[j] * d
-            c += mass / rho_ref * wk
+            c += sph.mass / sph.rho_ref * wk
         else:
-            c_wall += mass / rho_ref * wk
+            c_wall += sph.mass / sph.rho_ref * wk
     val = float(0.0)
     if s0 > 0.0 and wall_corrected_colour(c, c_wall) >= 0.5:
         val = r0 / s0

@@ -35,22 +35,6 @@ def kernel_w(r: float, inv_h: float, alpha: float, kind: int) -> float:
 
 
 @wp.func
-def kernel_dwdr(r: float, inv_h: float, alpha: float, kind: int) -> float:
-    """Radial derivative dW/dr (<= 0)."""
-    q = r * inv_h
-    if q >= 2.0:
-        return 0.0
-    if kind == KERNEL_WENDLAND:
-        t = 1.0 - 0.5 * q
-        # d/dq [(1 - q/2)^4 (2q + 1)] = -5 q (1 - q/2)^3
-        return alpha * inv_h * (-5.0 * q * t * t * t)
-    if q < 1.0:
-        return alpha * inv_h * (-3.0 * q + 2.25 * q * q)
-    t = 2.0 - q
-    return alpha * inv_h * (-0.75 * t * t)
-
-
-@wp.func
 def beyond_support(rij: wp.vec3, inv_h: float) -> bool:
     """True when the pair is surely outside the 2h support, where every kernel term is 0:
     a cheaper test than the kernels' own q >= 2, with a 1e-5 margin (float32 round-off is
