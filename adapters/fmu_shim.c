@@ -387,26 +387,20 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
 fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
 
 static fmi2Status status_query(Inst *c, int kind) { return send(c, "ST %d", kind); }
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
-    fmi2Status st = status_query(c, (int)k);
-    if (st <= fmi2Warning && v) *v = (fmi2Status)strtol(payload(c), NULL, 10);
-    return st;
-}
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
-    fmi2Status st = status_query(c, (int)k);
-    if (st <= fmi2Warning && v) *v = strtod(payload(c), NULL);
-    return st;
-}
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) {
-    fmi2Status st = status_query(c, (int)k);
-    if (st <= fmi2Warning && v) *v = (fmi2Integer)strtol(payload(c), NULL, 10);
-    return st;
-}
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
-    fmi2Status st = status_query(c, (int)k);
-    if (st <= fmi2Warning && v) *v = (fmi2Boolean)strtol(payload(c), NULL, 10);
-    return st;
-}
+/* fmi2Get<Type>Status: the worker's answer to "ST <kind>", read by PARSE(text) into *v */
+#define STATUS_GETTER(NAME, TYPE, PARSE)                                          \
+    fmi2Status NAME(fmi2Component c, const fmi2StatusKind k, TYPE *v) {           \
+        fmi2Status st = status_query(c, (int)k);                                  \
+        if (st <= fmi2Warning && v) *v = (TYPE)PARSE(payload(c));                 \
+        return st;                                                                \
+    }
+static long parse_long(const char *s) { return strtol(s, NULL, 10); }
+static double parse_double(const char *s) { return strtod(s, NULL); }
+STATUS_GETTER(fmi2GetStatus, fmi2Status, parse_long)
+STATUS_GETTER(fmi2GetRealStatus, fmi2Real, parse_double)
+STATUS_GETTER(fmi2GetIntegerStatus, fmi2Integer, parse_long)
+STATUS_GETTER(fmi2GetBooleanStatus, fmi2Boolean, parse_long)
+#undef STATUS_GETTER
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
     (void)c; (void)k; (void)v; return fmi2Discard;
 }

@@ -1,9 +1,11 @@
 """The pythonfmu slave class of the tank FMU over :class:`warp_isph.adapters.fmi.TankCoSimulation`, and
-the FMU script's helpers (:func:`pin_globals`), the variables' descriptions and the log forwarding."""
+the FMU script's helpers (:func:`pin_globals`), the variables' descriptions and the log forwarding;
+what the tank, ROM and ship slaves share: their config, their parameters and motion inputs, a step."""
 
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import logging
 import math
@@ -16,7 +18,6 @@ from warp_isph.motion import DOFS
 
 log = logging.getLogger("warp_isph.adapters.fmi")
 
-_SLAVE_BASE = None
 
 _SLAVE_SCRIPT = '''"""FMU entry point of a warp_isph tank (written by warp_isph.adapters.fmi.build_fmu).
 
@@ -58,6 +59,7 @@ def pin_globals(namespace: dict) -> None:
     _PINNED_GLOBALS.append(namespace)
 
 
+@functools.cache
 def slave_base() -> type:
     """The pythonfmu slave class of the tank FMU (made on first call; needs pythonfmu, ImportError without).
 
@@ -65,11 +67,8 @@ def slave_base() -> type:
     bound to the name ``Fmi2Slave``: pythonfmu's loader looks for a class
     written exactly that way, and all the code stays in this module.
     """
-    global _SLAVE_BASE
-    if _SLAVE_BASE is not None:
-        return _SLAVE_BASE
     try:
-        from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+        from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
         from pythonfmu.enums import Fmi2Status
     except ImportError as exc:
         raise ImportError(f"the FMI adapter needs pythonfmu (pip install warp-isph[fmi]): {exc}") from None
@@ -82,11 +81,7 @@ def slave_base() -> type:
 
         def __init__(self, **kwargs):
             super().__init__(**kwargs)
-            res = Path(self.resources or ".")
-            self._config = json.loads((res / CONFIG_NAME).read_text())
-            cfg = self._config
-            from warp_isph import __version__
-            self.version = __version__
+            cfg = self._config = slave_config(self, CONFIG_NAME)
             self.case = cfg["case_parameter"]
             self.spacing = 0.0
             self.device = cfg.get("device", "cpu")
@@ -108,26 +103,10 @@ def slave_base() -> type:
                                         description="particle spacing [m]; 0 = the case's"))
             self.register_variable(String("device", causality=par, variability=fixed,
                                           description="Warp device: cpu, cuda:0, ..."))
-            self.register_variable(String("axes", causality=par, variability=fixed,
-                                          description="z-up (tank frame) or sname (x fwd, y stbd, z down)"))
-            self.register_variable(Boolean("include_static", causality=par, variability=fixed,
-                                           description="true: total loads; false: minus the loads of the "
-                                                       "liquid at rest in the upright tank"))
-            for c in "xyz":
-                self.register_variable(Real(f"pivot_{c}", causality=par, variability=fixed,
-                                            description=f"centre of rotation, {c} [m], tank frame "
-                                                        "(z up, like the case file)"))
-            for name in INPUT_NAMES:
-                self.register_variable(Real(name, causality=Fmi2Causality.input,
-                                            variability=Fmi2Variability.continuous, start=0.0,
-                                            description=_INPUT_DOC[name],
-                                            getter=lambda n=name: self._in[n],
-                                            setter=lambda v, n=name: self._in.__setitem__(n, float(v))))
-            for name in self._out_names:
-                self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                            variability=Fmi2Variability.continuous,
-                                            description=_output_doc(name),
-                                            getter=lambda n=name: self._out[n]))
+            register_frame_parameters(self, "tank frame", "true: total loads; false: minus the loads of the "
+                                                          "liquid at rest in the upright tank")
+            register_pivot(self, "z up, like the case file")
+            register_motion_io(self, self._out_names)
 
         # -- logging ----------------------------------------------------------
         def _fail(self, msg: str, status=Fmi2Status.error) -> None:
@@ -247,7 +226,6 @@ def slave_base() -> type:
             out = self._cosim.get_outputs()
             self._out = {n: out.get(n, math.nan) for n in self._out_names}
 
-    _SLAVE_BASE = TankSlave
     return TankSlave
 
 
@@ -294,6 +272,73 @@ class _ForwardLogs(logging.Handler):
     def __exit__(self, *exc):
         self._logger.removeHandler(self)
         return False
+
+
+def slave_config(slave, name: str) -> dict:
+    """The JSON file ``name`` that the FMU's build put in the slave's resources folder; also sets
+    the slave's ``version`` (which pythonfmu's ``__init__`` leaves empty) to warp_isph's."""
+    from warp_isph import __version__
+
+    config = json.loads((Path(slave.resources or ".") / name).read_text())
+    slave.version = __version__
+    return config
+
+
+def register_frame_parameters(slave, frame: str, static: str) -> None:
+    """Register a pythonfmu slave's fixed parameters ``axes`` (the outputs in z-up ``frame`` axes
+    or SNAME axes) and ``include_static`` (described by ``static``)."""
+    from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, String
+
+    par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
+    slave.register_variable(String("axes", causality=par, variability=fixed,
+                                   description=f"z-up ({frame}) or sname (x fwd, y stbd, z down)"))
+    slave.register_variable(Boolean("include_static", causality=par, variability=fixed, description=static))
+
+
+def register_pivot(slave, note: str) -> None:
+    """Register a pythonfmu slave's fixed parameters ``pivot_x/y/z``: the centre of rotation [m],
+    tank frame (``note``: its axes)."""
+    from pythonfmu import Fmi2Causality, Fmi2Variability, Real
+
+    for c in "xyz":
+        slave.register_variable(Real(f"pivot_{c}", causality=Fmi2Causality.parameter,
+                                     variability=Fmi2Variability.fixed,
+                                     description=f"centre of rotation, {c} [m], tank frame ({note})"))
+
+
+def register_motion_io(slave, outputs, input_doc=None, output_doc=_output_doc) -> None:
+    """Register a pythonfmu slave's continuous Real inputs (:data:`INPUT_NAMES`: the motion, SI,
+    starting at 0, kept in ``slave._in``) and then its ``outputs`` (read from ``slave._out``);
+    ``input_doc`` / ``output_doc``: a variable's description by name (default: the tank FMU's)."""
+    from pythonfmu import Fmi2Causality, Fmi2Variability, Real
+
+    input_doc = input_doc or _INPUT_DOC.__getitem__
+    for name in INPUT_NAMES:
+        slave.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                     start=0.0, description=input_doc(name),
+                                     getter=lambda n=name: slave._in[n],
+                                     setter=lambda v, n=name: slave._in.__setitem__(n, float(v))))
+    for name in outputs:
+        slave.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                     description=output_doc(name), getter=lambda n=name: slave._out[n]))
+
+
+def step_inputs(slave, model, current_time: float, step_size: float, refused: tuple[type, ...]) -> bool:
+    """Set the slave's inputs on ``model`` (a co-simulation object: ``set_inputs``, ``do_step``)
+    and step it from ``current_time`` by ``step_size`` [s]. False, logged to the host, where there
+    is no model (fmi2Error) or it refuses the step with one of ``refused`` (fmi2Discard)."""
+    from pythonfmu.enums import Fmi2Status
+
+    if model is None:
+        slave.log(f"cannot step: {slave._error or 'not initialized'}", Fmi2Status.error)
+        return False
+    try:
+        model.set_inputs(slave._in)
+        model.do_step(current_time, step_size)
+    except refused as exc:
+        slave.log(f"step t = {current_time:.9g} s refused: {exc}", Fmi2Status.discard)
+        return False
+    return True
 
 
 def _quiet_warp() -> None:

@@ -10,13 +10,16 @@ serialization are supported.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
 from pathlib import Path
 
-from warp_isph.adapters.fmi import _INPUT_DOC, _load_units, _output_doc, osp_groups, variable_unit
+from warp_isph.adapters.fmi import _load_units, osp_groups, variable_unit
 from warp_isph.adapters.fmu_build import build_slave_fmu
+from warp_isph.adapters.fmu_slave import (register_frame_parameters, register_motion_io, register_pivot, slave_config,
+                                          step_inputs)
 from warp_isph.errors import CaseError
 from warp_isph.rom import INPUT_NAMES, OUTPUT_NAMES, RomSpec, TankROM
 
@@ -25,7 +28,6 @@ log = logging.getLogger(__name__)
 ROM_MODEL_NAME = "WarpIsphTankRom"
 ROM_SLAVE_MODULE = "warp_isph_tank_rom_fmu"
 ROM_CONFIG_NAME = "warp_isph_rom.json"
-_ROM_SLAVE_BASE = None
 
 _ROM_SCRIPT = '''"""FMU entry point of a warp_isph reduced-order tank (written by warp_isph.adapters.rom_fmu).
 
@@ -47,12 +49,10 @@ class {model_name}(Fmi2Slave):
 '''
 
 
+@functools.cache
 def rom_slave_base() -> type:
     """The pythonfmu slave class of the ROM FMU (made on first call)."""
-    global _ROM_SLAVE_BASE
-    if _ROM_SLAVE_BASE is not None:
-        return _ROM_SLAVE_BASE
-    from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+    from pythonfmu import Fmi2Slave
     from pythonfmu.enums import Fmi2Status
 
     class RomSlave(Fmi2Slave):
@@ -63,10 +63,7 @@ def rom_slave_base() -> type:
 
         def __init__(self, **kwargs):
             super().__init__(**kwargs)
-            self._spec_data = json.loads((Path(self.resources or ".") / ROM_CONFIG_NAME).read_text())
-            from warp_isph import __version__
-
-            self.version = __version__
+            self._spec_data = slave_config(self, ROM_CONFIG_NAME)
             self.axes = "z-up"
             self.include_static = True
             self.pivot_x, self.pivot_y, self.pivot_z = (float(v) for v in self._spec_data["reference_point"])
@@ -75,23 +72,9 @@ def rom_slave_base() -> type:
             self._rom: TankROM | None = None
             self._error: str | None = None
             self._start = 0.0
-            par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
-            self.register_variable(String("axes", causality=par, variability=fixed,
-                                          description="z-up (tank frame) or sname (x fwd, y stbd, z down)"))
-            self.register_variable(Boolean("include_static", causality=par, variability=fixed,
-                                           description="true: total loads; false: minus the liquid at rest"))
-            for c in "xyz":
-                self.register_variable(Real(f"pivot_{c}", causality=par, variability=fixed,
-                                            description=f"centre of rotation, {c} [m], tank frame (z up)"))
-            for name in INPUT_NAMES:
-                self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                            start=0.0, description=_INPUT_DOC[name],
-                                            getter=lambda n=name: self._in[n],
-                                            setter=lambda v, n=name: self._in.__setitem__(n, float(v))))
-            for name in OUTPUT_NAMES:
-                self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                            variability=Fmi2Variability.continuous, description=_output_doc(name),
-                                            getter=lambda n=name: self._out[n]))
+            register_frame_parameters(self, "tank frame", "true: total loads; false: minus the liquid at rest")
+            register_pivot(self, "z up")
+            register_motion_io(self, OUTPUT_NAMES)
 
         def setup_experiment(self, start_time, stop_time=None, tolerance=None):
             self._start = float(start_time)
@@ -111,14 +94,7 @@ def rom_slave_base() -> type:
                 self.log(self._error, Fmi2Status.error)
 
         def do_step(self, current_time, step_size):
-            if self._rom is None:
-                self.log(f"cannot step: {self._error or 'not initialized'}", Fmi2Status.error)
-                return False
-            try:
-                self._rom.set_inputs(self._in)
-                self._rom.do_step(current_time, step_size)
-            except (ValueError, RuntimeError) as exc:
-                self.log(f"step t = {current_time:.9g} s refused: {exc}", Fmi2Status.discard)
+            if not step_inputs(self, self._rom, current_time, step_size, (ValueError, RuntimeError)):
                 return False
             self._out = self._rom.get_outputs()
             return True
@@ -158,7 +134,6 @@ def rom_slave_base() -> type:
                                                           "inputs": z["rom_inputs"].copy()}
             return {"rom": rom, "inputs": header["inputs"], "outputs": header["outputs"]}
 
-    _ROM_SLAVE_BASE = RomSlave
     return RomSlave
 
 

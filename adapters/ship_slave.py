@@ -2,23 +2,21 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
 
 from warp_isph.adapters.fmi import _INPUT_DOC, INPUT_NAMES, _ForwardLogs, _quiet_warp
+from warp_isph.adapters.fmu_slave import register_frame_parameters, register_motion_io, slave_config, step_inputs
 from warp_isph.adapters.ship_fmu import SHIP_CONFIG_NAME, ShipCoSimulation
 from warp_isph.errors import WarpISPHError
 
-_SHIP_SLAVE_BASE = None
 
-
+@functools.cache
 def ship_slave_base() -> type:
     """The slave class (made on first call; needs pythonfmu)."""
-    global _SHIP_SLAVE_BASE
-    if _SHIP_SLAVE_BASE is not None:
-        return _SHIP_SLAVE_BASE
-    from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+    from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, String
     from pythonfmu.enums import Fmi2Status
 
     class ShipSlave(Fmi2Slave):
@@ -29,34 +27,19 @@ def ship_slave_base() -> type:
 
         def __init__(self, **kwargs):
             super().__init__(**kwargs)
-            res = Path(self.resources or ".")
-            cfg = json.loads((res / SHIP_CONFIG_NAME).read_text())
-            self._ship, self._names, self._res = cfg["ship"], cfg["output_names"], res
-            from warp_isph import __version__
-
-            self.version = __version__
+            cfg = slave_config(self, SHIP_CONFIG_NAME)
+            self._ship, self._names, self._res = cfg["ship"], cfg["output_names"], Path(self.resources or ".")
             self.axes, self.include_static, self.device = "z-up", True, "cpu"
             self._in = {n: 0.0 for n in INPUT_NAMES}
             self._out = {n: 0.0 for n in self._names}
             self._cosim: ShipCoSimulation | None = None
             self._error: str | None = None
             self._start = 0.0
-            par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
-            self.register_variable(String("axes", causality=par, variability=fixed,
-                                          description="z-up (ship axes) or sname (x fwd, y stbd, z down)"))
-            self.register_variable(Boolean("include_static", causality=par, variability=fixed,
-                                           description="true: total loads; false: minus the liquids at rest"))
-            self.register_variable(String("device", causality=par, variability=fixed, description="Warp device"))
-            for name in INPUT_NAMES:
-                self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                            start=0.0, description=_INPUT_DOC[name].replace("tank frame", "ship"),
-                                            getter=lambda n=name: self._in[n],
-                                            setter=lambda v, n=name: self._in.__setitem__(n, float(v))))
-            for name in self._names:
-                self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                            variability=Fmi2Variability.continuous,
-                                            description=f"{name} (ship reference point, SI)",
-                                            getter=lambda n=name: self._out[n]))
+            register_frame_parameters(self, "ship axes", "true: total loads; false: minus the liquids at rest")
+            self.register_variable(String("device", causality=Fmi2Causality.parameter,
+                                          variability=Fmi2Variability.fixed, description="Warp device"))
+            register_motion_io(self, self._names, lambda n: _INPUT_DOC[n].replace("tank frame", "ship"),
+                               lambda n: f"{n} (ship reference point, SI)")
 
         def setup_experiment(self, start_time, stop_time=None, tolerance=None):
             self._start = float(start_time)
@@ -78,14 +61,7 @@ def ship_slave_base() -> type:
                     self.log(self._error, Fmi2Status.error)
 
         def do_step(self, current_time, step_size):
-            if self._cosim is None:
-                self.log(f"cannot step: {self._error or 'not initialized'}", Fmi2Status.error)
-                return False
-            try:
-                self._cosim.set_inputs(self._in)
-                self._cosim.do_step(current_time, step_size)
-            except (ValueError, RuntimeError, WarpISPHError) as exc:
-                self.log(f"step t = {current_time:.9g} s refused: {exc}", Fmi2Status.discard)
+            if not step_inputs(self, self._cosim, current_time, step_size, (ValueError, RuntimeError, WarpISPHError)):
                 return False
             out = self._cosim.get_outputs()
             self._out = {n: out.get(n, math.nan) for n in self._names}
@@ -113,5 +89,4 @@ def ship_slave_base() -> type:
             body = bytes(data[8 + n:])
             return {"inputs": head["inputs"], "outputs": head["outputs"], "cosim": body or None}
 
-    _SHIP_SLAVE_BASE = ShipSlave
     return ShipSlave

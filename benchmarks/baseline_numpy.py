@@ -27,8 +27,10 @@ of :mod:`warp_isph.kernels.step` (read there for the equations):
 
 It takes the particles and constants from a :class:`warp_isph.Model`, the
 numerics from the model's scheme (:data:`warp_isph.config.SCHEMES`), the
-options from a :class:`warp_isph.SolverConfig`, and the wall rest densities
-from ``SolverISPH.rho_rest`` so both codes solve the same system.
+options from a :class:`warp_isph.SolverConfig`, the wall rest densities
+from ``SolverISPH.rho_rest`` so both codes solve the same system, and the
+adaptive step's rule from :func:`warp_isph.timestep.stable_step` (fed with the
+speeds it computes itself).
 Nothing of Warp runs here.
 """
 
@@ -43,10 +45,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
-from warp_isph.config import FORCE_DT_FACTOR, NEIGHBOUR_SKIN, VISCOUS_DT_FACTOR, density_weight, relaxation_step, scheme
+from warp_isph.config import NEIGHBOUR_SKIN, density_weight, relaxation_step, scheme
 from warp_isph.kernels.step import WALL_CONTACT_Q
 from warp_isph.free_surface import DIVERGENCE_SURFACE_THRESHOLD
 from warp_isph.sph import lattice_neighbours
+from warp_isph.timestep import stable_step
 
 PHASES = ("neighbours", "predictor", "density", "ppe_assembly", "cg", "correction", "loads", "shifting")
 
@@ -239,26 +242,17 @@ class BaselineISPH:
 
     # -- time step (host) ----------------------------------------------------
     def stable_dt(self, state: dict) -> float:
-        cfg = self.cfg
+        cfg, fr = self.cfg, self.frame
         vmax = float(np.max(np.linalg.norm(state["v"][: self.nf], axis=1), initial=0.0))
-        dt = cfg.dt_max
-        if vmax > 0.0:
-            dt = min(dt, cfg.cfl * self.dx / vmax)
-        if self.nu > 0.0:
-            dt = min(dt, VISCOUS_DT_FACTOR * self.dx**2 / self.nu)
-        fr = self.frame
-        L = float(np.max(self.model.tank.lengths3()))
         # the last step's pressure acceleration |u_n - u*| / dt, as the solver
         a_press = 0.0
         last = getattr(self, "_last_v_star", None)
         if last is not None and self._last_dt > 0.0:
             a_press = float(np.max(np.linalg.norm(state["v"][: self.nf] - last[: self.nf], axis=1),
                                    initial=0.0)) / self._last_dt
-        amax = (np.linalg.norm(fr.gravity) + np.linalg.norm(fr.accel) + a_press
-                + np.linalg.norm(fr.omega_dot) * L + np.linalg.norm(fr.omega) ** 2 * L)
-        if amax > 0.0:
-            dt = min(dt, FORCE_DT_FACTOR * math.sqrt(self.h / amax))
-        return dt
+        return stable_step(vmax, a_press, fr.gravity, fr.accel, fr.omega, fr.omega_dot, spacing=self.dx, h=self.h,
+                           viscosity=self.nu, length=float(np.max(self.model.tank.lengths3())), cfl=cfg.cfl,
+                           dt_max=cfg.dt_max)
 
     # -- the step ------------------------------------------------------------
     def step(self, state: dict, dt: float) -> dict:

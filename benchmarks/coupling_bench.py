@@ -20,17 +20,14 @@ Usage: ``python benchmarks/coupling_bench.py [--spacing 0.004] [--step 0.02] [--
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import platform
 import statistics
-import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
+from common import RESULTS, commit, processor, quiet_warp, write_json  # benchmarks/common.py, beside this script
 
 
 def _motion(t: float):
@@ -45,11 +42,9 @@ def main(argv=None) -> int:
     p.add_argument("--step", type=float, default=0.02)
     p.add_argument("--ship-steps", type=int, default=20)
     p.add_argument("--repeat", type=int, default=3)
-    p.add_argument("--json", type=Path, default=HERE / "results" / "coupling.json")
+    p.add_argument("--json", type=Path, default=RESULTS / "coupling.json")
     args = p.parse_args(argv)
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
+    quiet_warp()
     from warp_isph import ModelBuilder, Tank
     from warp_isph.coupling import CoupledTank
     from warp_isph.kinematics import quintic_hermite
@@ -113,10 +108,8 @@ def main(argv=None) -> int:
         times["pair"].append((time.perf_counter() - w0) / n)
     mem = held_bytes(tank.sim)
     med = {k: statistics.median(v) for k, v in times.items()}
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=HERE).stdout.strip()
     result = {
-        "commit": commit, "machine": platform.processor() or platform.machine(), "device": "cpu",
+        "commit": commit(), "machine": processor(), "device": "cpu",
         "spacing_m": args.spacing, "fluid_particles": tank.model.n_fluid, "particles": tank.model.n,
         "ship_step_s": h, "ship_steps": n, "repeat": args.repeat, "substeps_per_ship_step": float(np.mean(substeps)),
         "ms_per_ship_step": {"advance": 1e3 * med["advance"], "same_substeps_by_hand": 1e3 * med["by_hand"],
@@ -132,8 +125,7 @@ def main(argv=None) -> int:
     for k, v in result["us_per_call"].items():
         print(f"  {k:28s} {v:8.1f} us per call")
     print(f"  {'device memory per tank':28s} {mem / 1e6:8.2f} MB")
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2))
+    write_json(args.json, result)
     return 0
 
 

@@ -37,11 +37,9 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -49,7 +47,8 @@ import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
+from common import RESULTS, git_state, processor, quiet_warp, write_json  # benchmarks/common.py, beside this script
+
 # held inputs: a small translation and rotation in the tank's plane (3D: all six dof)
 TRANSLATION = {"pose": 0.002, "vel": 0.01, "acc": 0.3}
 ROTATION = {"pose": 0.01, "vel": 0.02, "acc": 0.05}
@@ -114,6 +113,21 @@ class Timers:
         self.substeps = 0
 
 
+def _timed(timers: Timers, n: int, warmup: int, step, first: int = 0) -> float:
+    """Run ``step(k)`` for k = first .. n + warmup - 1 inside ``timers.wrapped()``; the host wall
+    time [s] of the last ``n`` calls (the timers restart at k = warmup)."""
+    with timers.wrapped():
+        host = 0.0
+        for k in range(first, n + warmup):
+            if k == warmup:
+                timers.reset()
+                host = 0.0
+            t0 = time.perf_counter()
+            step(k)
+            host += time.perf_counter() - t0
+    return host
+
+
 def _result(host_s: float, timers: Timers, n: int) -> dict:
     ms = 1e3 / n
     solver, step = timers.total["advance"] * ms, timers.total["do_step"] * ms
@@ -127,53 +141,50 @@ def bench_python(case, inputs, device, h: float, n: int, warmup: int) -> dict:
 
     cs = TankCoSimulation(case, device=device)
     cs.setup(0.0)
+
+    def step(k):
+        cs.set_inputs(inputs)
+        cs.do_step(k * h, h)
+        cs.get_outputs()
+
     timers = Timers()
-    with timers.wrapped():
-        host = 0.0
-        for k in range(n + warmup):
-            if k == warmup:
-                timers.reset()
-                host = 0.0
-            t0 = time.perf_counter()
-            cs.set_inputs(inputs)
-            cs.do_step(k * h, h)
-            cs.get_outputs()
-            host += time.perf_counter() - t0
-    r = _result(host, timers, n)
+    r = _result(_timed(timers, n, warmup, step), timers, n)
     r["adapter_ms"] += r.pop("layer_ms")          # set_inputs / get_outputs belong to the adapter here
     return r
 
 
-def bench_fmpy(fmu: Path, inputs, device, h: float, n: int, warmup: int, tmp: Path) -> dict:
+def _fmpy_slave(fmu: Path, inputs, unzip: Path, name: str, device: str | None = None):
+    """The FMU unzipped into ``unzip`` and initialised under fmpy (its ``device`` parameter set
+    when given): (slave, input references, input values, output references)."""
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
 
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzip = tmp / f"fmpy_{h}_{time.monotonic_ns()}"
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(unzip)
     s = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip), modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="tank")
+                  instanceName=name)
     s.instantiate()
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
-    s.setString([vr["device"]], [device])
+    if device is not None:
+        s.setString([vr["device"]], [device])
     s.exitInitializationMode()
-    in_vr, in_val = [vr[k] for k in inputs], list(inputs.values())
     out_vr = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    return s, [vr[k] for k in inputs], list(inputs.values()), out_vr
+
+
+def bench_fmpy(fmu: Path, inputs, device, h: float, n: int, warmup: int, tmp: Path) -> dict:
+    s, in_vr, in_val, out_vr = _fmpy_slave(fmu, inputs, tmp / f"fmpy_{h}_{time.monotonic_ns()}", "tank", device)
+
+    def step(k):
+        s.setReal(in_vr, in_val)
+        s.doStep(k * h, h)
+        s.getReal(out_vr)
+
     timers = Timers()
-    with timers.wrapped():
-        host = 0.0
-        for k in range(n + warmup):
-            if k == warmup:
-                timers.reset()
-                host = 0.0
-            t0 = time.perf_counter()
-            s.setReal(in_vr, in_val)
-            s.doStep(k * h, h)
-            s.getReal(out_vr)
-            host += time.perf_counter() - t0
+    host = _timed(timers, n, warmup, step)
     s.terminate()
     s.freeInstance()
     return _result(host, timers, n)
@@ -202,39 +213,19 @@ def bench_libcosim(fmu: Path, inputs, device, h: float, n: int, warmup: int) -> 
     timers = Timers()
     with timers.wrapped():
         assert ex.step(1)              # initialisation and a first step; then hold the inputs
-        man.slave_real_values(idx, [refs[x] for x in inputs], list(inputs.values()))
-        host = 0.0
-        for k in range(1, n + warmup):
-            if k == warmup:
-                timers.reset()
-                host = 0.0
-            t0 = time.perf_counter()
-            ok = ex.step(1)
-            obs.last_real_values(idx, out_refs)
-            host += time.perf_counter() - t0
-            if not ok:
-                raise RuntimeError("libcosim step failed")
-    return _result(host, timers, n)
+    man.slave_real_values(idx, [refs[x] for x in inputs], list(inputs.values()))
+
+    def step(k):
+        if not ex.step(1):
+            raise RuntimeError("libcosim step failed")
+        obs.last_real_values(idx, out_refs)
+
+    return _result(_timed(timers, n, warmup, step, first=1), timers, n)
 
 
 def bench_marshalling(fmu: Path, inputs, tmp: Path, calls: int = 2000) -> dict:
     """fmi2SetReal of the 18 inputs and fmi2GetReal of all outputs through pythonfmu, no stepping."""
-    from fmpy import read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(fmu))
-    unzip = tmp / "marshal"
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(unzip)
-    s = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip), modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="marshal")
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    in_vr, in_val = [vr[k] for k in inputs], list(inputs.values())
-    out_vr = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    s, in_vr, in_val, out_vr = _fmpy_slave(fmu, inputs, tmp / "marshal", "marshal")
     t0 = time.perf_counter()
     for _ in range(calls):
         s.setReal(in_vr, in_val)
@@ -257,16 +248,6 @@ def _median(runs: list[dict]) -> dict:
     return out
 
 
-def _git_state() -> dict:
-    """Commit of the working tree and whether it has uncommitted changes (the core may be in flux)."""
-    def git(*a):
-        return subprocess.run(["git", *a], cwd=HERE, capture_output=True, text=True, timeout=10).stdout.strip()
-    try:
-        return {"commit": git("rev-parse", "--short", "HEAD"), "dirty": bool(git("status", "--porcelain", "-uno"))}
-    except (OSError, subprocess.SubprocessError):
-        return {}
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--case", default="cosine-sloshing")
@@ -277,15 +258,13 @@ def main(argv=None) -> int:
     p.add_argument("--warmup", type=int, default=3, help="untimed steps first (kernel loads)")
     p.add_argument("--repeat", type=int, default=3, help="rounds of all variants (medians reported)")
     p.add_argument("--no-libcosim", action="store_true")
-    p.add_argument("--quick", action="store_true", help="numerics.spacing=0.004 (h_factor 1.3), 0.05 s, 1 repeat")
-    p.add_argument("--json", type=Path, default=HERE / "results" / "fmi.json")
+    p.add_argument("--quick", action="store_true", help="numerics.spacing=0.004, 0.05 s, 1 repeat")
+    p.add_argument("--json", type=Path, default=RESULTS / "fmi.json")
     args = p.parse_args(argv)
     if args.quick:
-        args.overrides = ["numerics.spacing=0.004", "numerics.h_factor=1.3", *args.overrides]
+        args.overrides = ["numerics.spacing=0.004", *args.overrides]
         args.sim_time, args.repeat = 0.05, 1
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
+    wp = quiet_warp()
     wp.init()
     from warp_isph.adapters.fmi import build_fmu, prepare_case
     from warp_isph.runner import Simulation
@@ -320,8 +299,8 @@ def main(argv=None) -> int:
                     "adapter_ms": "TankCoSimulation.do_step minus the solver (python: + set_inputs/get_outputs)",
                     "layer_ms": "host step minus TankCoSimulation.do_step (pythonfmu, the host)"},
         "device": str(model.device), "warp_version": wp.__version__, "python": sys.version.split()[0],
-        "machine": platform.platform(), "processor": platform.processor() or platform.machine(),
-        "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "git": _git_state(),
+        "machine": platform.platform(), "processor": processor(),
+        "cpu_count": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "git": git_state(),
         "fmu_marshalling": marshal, "results": results,
     }
     print(f"{case.name}: {model.n_fluid} fluid + {model.n_wall} wall particles, {model.device}, "
@@ -334,9 +313,7 @@ def main(argv=None) -> int:
                   f"{r['substeps_per_step']:9.2f}")
     print(f"fmi2SetReal(18 inputs) {marshal['set_18_inputs_ms']:.4f} ms, "
           f"fmi2GetReal({marshal['outputs']} outputs) {marshal['get_outputs_ms']:.4f} ms")
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(out, indent=2))
-    print(f"wrote {args.json}")
+    print(f"wrote {write_json(args.json, out)}")
     return 0
 
 

@@ -15,19 +15,18 @@ import argparse
 import json
 import math
 import os
-import subprocess
 import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
+from common import RESULTS, commit, write_json  # benchmarks/common.py, beside this script
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=5000)
     p.add_argument("--step", type=float, default=0.01)
-    p.add_argument("--json", type=Path, default=HERE / "results" / "rom.json")
+    p.add_argument("--json", type=Path, default=RESULTS / "rom.json")
     args = p.parse_args(argv)
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
@@ -79,17 +78,14 @@ def main(argv=None) -> int:
             slave.terminate()
             slave.freeInstance()
     os.environ.pop("WARP_ISPH_FMU_BINARY", None)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=HERE).stdout.strip()
-    result = {"commit": commit, "steps": n, "step_s": dt, "modes": 3,
+    result = {"commit": commit(), "steps": n, "step_s": dt, "modes": 3,
               "us_per_step": {"python_TankROM": python_us, "fmu_under_fmpy_worker_binary": fmu_us["worker"],
                               "fmu_under_fmpy_pythonfmu_binary": fmu_us["pythonfmu"]},
               "note": "per step: setReal of 3 inputs, doStep, getReal of 9 outputs; the worker binary makes "
                       "each call a pipe round trip to the model's process"}
     print(f"TankROM {python_us:.1f} us per step; FMU under fmpy: worker binary {fmu_us['worker']:.1f} us, "
           f"pythonfmu binary {fmu_us['pythonfmu']:.1f} us per step")
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2))
+    write_json(args.json, result)
     return 0
 
 

@@ -13,16 +13,13 @@ Prints both and writes ``benchmarks/results/sweep.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import shutil
-import subprocess
 import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
+from common import RESULTS, commit, processor, quiet_warp, write_json  # benchmarks/common.py, beside this script
 
 
 def main(argv=None) -> int:
@@ -31,18 +28,14 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--spacing", type=float, default=0.0025)
     p.add_argument("--end", type=float, default=1.0)
-    p.add_argument("--json", type=Path, default=HERE / "results" / "sweep.json")
+    p.add_argument("--json", type=Path, default=RESULTS / "sweep.json")
     args = p.parse_args(argv)
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
+    quiet_warp()
     from warp_isph.sweep import run_sweep
 
     cfls = [round(0.20 + 0.01 * k, 4) for k in range(args.points)]
     over = [f"numerics.spacing={args.spacing}", f"numerics.end_time={args.end}", "output.report=false"]
-    result = {"commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                       cwd=HERE).stdout.strip(),
-              "machine": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+    result = {"commit": commit(), "machine": processor(), "cores": os.cpu_count(),
               "case": "cosine-sloshing", "overrides": over, "points": args.points, "varied": {"numerics.cfl": cfls}}
     root = Path(tempfile.mkdtemp(prefix="sweep_bench_"))
     try:
@@ -60,8 +53,7 @@ def main(argv=None) -> int:
         shutil.rmtree(root, ignore_errors=True)
     result["speed_up"] = result["one_after_another"]["wall_s"] / result[f"{args.workers}_workers"]["wall_s"]
     print(f"speed-up with {args.workers} workers: {result['speed_up']:.2f}x")
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2))
+    write_json(args.json, result)
     return 0
 
 

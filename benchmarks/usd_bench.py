@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
+from common import RESULTS, processor, write_json  # benchmarks/common.py, beside this script
 
 
 def _info(n: int, frames: int, interval: float = 0.005):
@@ -158,7 +158,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer frames (a smoke run)")
     ap.add_argument("--memory-particles", type=int, default=5000, help="particles of the 2000-frame runs")
     ap.add_argument("--memory-frames", type=int, default=2000)
-    ap.add_argument("--out", type=Path, default=HERE / "results" / "usd.json")
+    ap.add_argument("--out", type=Path, default=RESULTS / "usd.json")
     ap.add_argument("--memory-child", nargs=4, metavar=("MODE", "N", "FRAMES", "DIR"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.memory_child:
@@ -170,7 +170,7 @@ def main(argv=None) -> int:
     from pxr import Usd
     tmp = Path(tempfile.mkdtemp(prefix="usd_bench_"))
     results = {"machine": {"python": platform.python_version(), "usd": ".".join(map(str, Usd.GetVersion())),
-                           "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                           "cpu": processor(), "cores": os.cpu_count(),
                            "load_average_at_start": os.getloadavg()[0]},
                "speed": [], "memory": []}
     del pxr
@@ -208,9 +208,7 @@ def main(argv=None) -> int:
         print(f"{r['mode']:>17} {r['peak_rss_delta_before_close_mb']:>11.1f} {r['peak_rss_delta_mb']:>14.1f} "
               f"{r['tracemalloc_peak_mb']:>15.2f} {r['bytes'] / 1e6:>8.1f} {r['write_ms_mean']:>9.2f} "
               f"{r['close_ms']:>9.1f}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2))
-    print(f"\nwrote {args.out}")
+    print(f"\nwrote {write_json(args.out, results)}")
     return 0
 
 

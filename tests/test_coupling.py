@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from helpers import assert_state_round_trip
 from warp_isph import CaseError, ModelBuilder, SimulationError, Tank
 from warp_isph.coupling import CoupledTank
 from warp_isph.kinematics import quintic_hermite
@@ -219,12 +220,7 @@ def test_fmi_interface_takes_a_model_built_in_python(model):
     got = cs.get_outputs()
     np.testing.assert_array_equal([got["fx"], got["fy"], got["fz"]], out.end.force)
     np.testing.assert_array_equal([got["mx"], got["my"], got["mz"]], out.end.moment)
-    data = cs.serialize_state()
-    cs.do_step(0.02, 0.02)
-    first = cs.get_outputs()
-    cs.deserialize_state(data)
-    cs.do_step(0.02, 0.02)
-    assert cs.get_outputs() == first
+    assert_state_round_trip(cs, 0.02, 0.02)
 
 
 def test_readme_coupling_loop_runs():

@@ -10,45 +10,32 @@ The finer versions (2 % on the force) are in ``validation/moving_tank.py``.
 """
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import warp as wp
 
-from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank
+from warp_isph import ModelBuilder, Tank
 from warp_isph.motion import StreamedMotion, TableMotion, UniformAccelerationMotion, smooth_ramp
-from warp_isph.probes import ProbeSet, WaveProbe
+from warp_isph.probes import WaveProbe
 
 wp.config.quiet = True
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "validation"))
+from moving_tank import step_from_rest  # noqa: E402  (validation/moving_tank.py)
 
 L, H, DEPTH, DX = 0.1, 0.1, 0.05, 0.005
 PROBE_X = 0.03
 
 
-def run(model, motion, t_end, probes=None, record_from=0.0, max_steps=100000):
-    """Step from rest to ``t_end``. Returns per-step rows (time, force, moment, probe values from
-    ``record_from`` on) and the final particle positions."""
-    solver = SolverISPH(model, SolverConfig())
-    s0, s1, ctl = model.state(), model.state(), model.control()
-    ps = ProbeSet(solver, waves=probes) if probes else None
-    t, rows = 0.0, []
-    for _ in range(max_steps):
-        if t >= t_end:
-            break
-        if motion is not None:
-            motion.apply(ctl, t)
-        dt = solver.stable_dt(s0, ctl)
-        solver.step(s0, s1, ctl, dt)
-        s0, s1 = s1, s0
-        t += dt
-        ld = solver.loads()
-        row = [t, *ld.force, *ld.moment]
-        if ps is not None:
-            vals = ps.evaluate(s0) if t >= record_from else {p.name: math.nan for p in probes}
-            row += [vals[p.name] for p in probes]
-        rows.append(row)
-    assert solver.stats()["failures"] == 0
-    return np.array(rows), s0.particle_x.numpy().copy()
+def run(model, motion, t_end, probes=None, record_from=0.0):
+    """Step from rest to ``t_end`` (:func:`moving_tank.step_from_rest` of validation/moving_tank.py).
+    Returns per-step rows (time, force, moment, probe values from ``record_from`` on) and the final
+    particle positions."""
+    rows, x, stats = step_from_rest(model, motion, t_end, probes, record_from)
+    assert stats["failures"] == 0
+    return rows, x
 
 
 def tilt_probes():
@@ -141,11 +128,7 @@ def test_full_tank_rigid_rotation_pressure_field():
     sampled time after 0.1 s on average (single steps spike to ~12 %: pressure transients of
     the still-water noise, seen at rest too), no step above 25 %, and the spurious velocity no
     larger than 1.25x that of the same tank at rest (rotation adds nothing to the noise)."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "validation"))
-    import rigid_rotation as rr
+    import rigid_rotation as rr         # validation/rigid_rotation.py (on sys.path above)
 
     rot = rr.run(DX, t_end=0.35)
     rest = rr.run(DX, t_end=0.35, omega=0.0)

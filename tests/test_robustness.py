@@ -24,6 +24,7 @@ import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
+from helpers import SignalAt
 from warp_isph import cli
 from warp_isph.case import Case
 from warp_isph.errors import CaseError, SimulationError
@@ -434,18 +435,32 @@ class _Recorder:
         self.calls.append("close")
 
 
-@pytest.mark.parametrize("field", ["particle_v", "particle_p", "particle_x"])
-def test_injected_nan_fails_the_run_with_readable_outputs(tmp_path, monkeypatch, field):
+def _after_step(monkeypatch, n: int, action):
+    """Patch Simulation.step to call ``action(sim)`` right after the step that brings ``sim.steps``
+    to ``n``; returns the real Simulation.step (to patch back)."""
     real_step = Simulation.step
 
     def step(self, dt):
         real_step(self, dt)
-        if self.steps == 5:
-            a = getattr(self.state, field).numpy()
-            a[3] = np.nan
-            getattr(self.state, field).assign(a)
+        if self.steps == n:
+            action(self)
 
     monkeypatch.setattr(Simulation, "step", step)
+    return real_step
+
+
+def _nan_pressure(sim):
+    sim.state.particle_p.fill_(float("nan"))
+
+
+@pytest.mark.parametrize("field", ["particle_v", "particle_p", "particle_x"])
+def test_injected_nan_fails_the_run_with_readable_outputs(tmp_path, monkeypatch, field):
+    def inject(sim):
+        a = getattr(sim.state, field).numpy()
+        a[3] = np.nan
+        getattr(sim.state, field).assign(a)
+
+    _after_step(monkeypatch, 5, inject)
     case = Case.load(SMALL[0], [s for s in SMALL[1:-1] if s != "--set"])
     rec = _Recorder()
     summary = run_case(case, tmp_path, writers=[rec], progress=False)
@@ -458,14 +473,7 @@ def test_injected_nan_fails_the_run_with_readable_outputs(tmp_path, monkeypatch,
 
 
 def test_nan_run_exits_with_code_1(tmp_path, capsys, monkeypatch):
-    real_step = Simulation.step
-
-    def step(self, dt):
-        real_step(self, dt)
-        if self.steps == 3:
-            self.state.particle_p.fill_(float("nan"))
-
-    monkeypatch.setattr(Simulation, "step", step)
+    _after_step(monkeypatch, 3, _nan_pressure)
     rc, out, err = _cli(capsys, "run", *SMALL, "--out", str(tmp_path))
     assert rc == 1
     assert out.startswith("failed: cosine-sloshing")
@@ -540,14 +548,7 @@ def test_an_internal_error_still_leaves_valid_outputs(tmp_path, monkeypatch):
 def test_a_real_usd_stage_stays_valid_after_a_failure(tmp_path, monkeypatch):
     usd = pytest.importorskip("warp_isph.adapters.usd")
     pytest.importorskip("pxr")
-    real_step = Simulation.step
-
-    def step(self, dt):
-        real_step(self, dt)
-        if self.steps == 6:
-            self.state.particle_p.fill_(float("nan"))
-
-    monkeypatch.setattr(Simulation, "step", step)
+    _after_step(monkeypatch, 6, _nan_pressure)
     case = Case.load("cosine-sloshing", ["numerics.spacing=0.005", "numerics.end_time=0.05", "output.report=false"])
     summary = run_case(case, tmp_path, writers=[usd.UsdWriter(tmp_path / "a.usdc")], progress=False)
     assert summary["status"] == "failed"
@@ -583,26 +584,9 @@ def _same_outputs(a: Path, b: Path, summary_keys_ignored=()) -> None:
     assert {k: v for k, v in sa.items() if k not in ignore} == {k: v for k, v in sb.items() if k not in ignore}
 
 
-class _SignalAt:
-    """Sends ``sig`` to this process when frame ``n`` is written."""
-
-    def __init__(self, n: int, sig=signal.SIGTERM):
-        self.n, self.sig = n, sig
-
-    def open(self, info):
-        pass
-
-    def write(self, frame):
-        if frame.index == self.n:
-            os.kill(os.getpid(), self.sig)
-
-    def close(self):
-        pass
-
-
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_signal_at_a_frame_then_resume_is_bit_for_bit(tmp_path, capsys, reference, sig):
-    summary = run_case(_moving_case(), tmp_path, writers=[_SignalAt(6, sig)], progress=False)
+    summary = run_case(_moving_case(), tmp_path, writers=[SignalAt(6, sig)], progress=False)
     assert summary["status"] == "interrupted"
     assert summary["reason"].startswith(f"stopped by {signal.Signals(sig).name} at t = 0.03 s; checkpoint ")
     assert (tmp_path / CHECKPOINT_NAME).is_file() and (tmp_path / "checkpoint.json").is_file()
@@ -614,14 +598,7 @@ def test_signal_at_a_frame_then_resume_is_bit_for_bit(tmp_path, capsys, referenc
 
 
 def test_sigterm_between_frames_then_resume_is_bit_for_bit(tmp_path, monkeypatch, reference):
-    real_step = Simulation.step
-
-    def step(self, dt):
-        real_step(self, dt)
-        if self.steps == 17:
-            os.kill(os.getpid(), signal.SIGTERM)
-
-    monkeypatch.setattr(Simulation, "step", step)
+    real_step = _after_step(monkeypatch, 17, lambda sim: os.kill(os.getpid(), signal.SIGTERM))
     summary = run_case(_moving_case(), tmp_path, progress=False)
     monkeypatch.setattr(Simulation, "step", real_step)
     assert summary["status"] == "interrupted" and summary["steps"] == 17
@@ -632,7 +609,7 @@ def test_sigterm_between_frames_then_resume_is_bit_for_bit(tmp_path, monkeypatch
 
 
 def test_crash_after_a_checkpoint_resumes_and_cuts_the_extra_rows(tmp_path, reference):
-    class Crash(_SignalAt):
+    class Crash(SignalAt):
         def write(self, frame):
             if frame.index == self.n:
                 raise RuntimeError("power cut")
@@ -709,15 +686,11 @@ def test_two_identical_runs_give_identical_files(tmp_path, capsys):
 
 
 def test_a_second_ctrl_c_stops_at_once(tmp_path, capsys, monkeypatch):
-    real_step = Simulation.step
+    def ctrl_c_twice(sim):
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)          # the second one raises KeyboardInterrupt here
 
-    def step(self, dt):
-        real_step(self, dt)
-        if self.steps == 9:
-            os.kill(os.getpid(), signal.SIGINT)
-            os.kill(os.getpid(), signal.SIGINT)          # the second one raises KeyboardInterrupt here
-
-    monkeypatch.setattr(Simulation, "step", step)
+    real_step = _after_step(monkeypatch, 9, ctrl_c_twice)
     rc, out, err = _cli(capsys, "run", *SMALL, "--out", str(tmp_path), "--checkpoint-every", "0.01")
     assert (rc, out, err) == (130, "", "interrupted\n")
     summary = json.loads((tmp_path / "summary.json").read_text())

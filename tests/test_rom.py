@@ -9,6 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from helpers import assert_state_round_trip
 from warp_isph.rom import ROM_FORMAT, RomSpec, TankROM, linear_modes, rigid_part
 from warp_isph.rom_identify import _steady
 
@@ -108,12 +109,7 @@ def test_rom_state_round_trip_and_bad_input():
     rom.setup(0.0)
     rom.set_inputs({"sway": 1e-3, "sway_acc": 0.2})
     rom.do_step(0.0, 0.01)
-    data = rom.serialize_state()
-    rom.do_step(0.01, 0.01)
-    first = rom.get_outputs()
-    rom.deserialize_state(data)
-    rom.do_step(0.01, 0.01)
-    assert rom.get_outputs() == first
+    assert_state_round_trip(rom, 0.01, 0.01)
     with pytest.raises(ValueError, match="not an input"):
         rom.set_inputs({"swey": 1.0})
     with pytest.raises(ValueError, match="step size"):

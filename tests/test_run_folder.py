@@ -11,6 +11,7 @@ import sys
 
 import pytest
 
+from helpers import SignalAt
 from warp_isph import cli
 from warp_isph.case import Case
 from warp_isph.errors import CaseError
@@ -20,25 +21,8 @@ from warp_isph.runner import resume_run, run_case
 SHORT = ["numerics.spacing=0.005", "numerics.end_time=0.06", "output.interval=0.005", "output.report=false"]
 
 
-class _SigtermAt:
-    """Sends SIGTERM to this process when frame ``n`` is written (the run stops with a checkpoint)."""
-
-    def __init__(self, n: int):
-        self.n = n
-
-    def open(self, info):
-        pass
-
-    def write(self, frame):
-        if frame.index == self.n:
-            os.kill(os.getpid(), signal.SIGTERM)
-
-    def close(self):
-        pass
-
-
 def _interrupted(tmp_path, case):
-    summary = run_case(case, tmp_path, writers=[_SigtermAt(4)], progress=False)
+    summary = run_case(case, tmp_path, writers=[SignalAt(4)], progress=False)
     assert summary["status"] == "interrupted"
     return {name: (tmp_path / name).read_bytes() for name in ("loads.csv", "probes.csv")}
 
@@ -123,7 +107,7 @@ def test_a_run_of_millions_of_steps_is_warned_about_up_front(tmp_path, caplog, m
                         progress=False)["status"] == "completed"
         assert "time steps of" not in caplog.text                    # 30 steps
         summary = run_case(Case.load("cosine-sloshing", [*over, "numerics.end_time=0.05"]), tmp_path / "b",
-                           writers=[_SigtermAt(1)], progress=False)
+                           writers=[SignalAt(1)], progress=False)
     assert summary["status"] == "interrupted"
     assert "about 5e+07 time steps of 1e-09 s to reach t = 0.05 s" in caplog.text
 

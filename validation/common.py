@@ -51,11 +51,21 @@ START_STATE = code_state()
 
 
 def quiet_warp():
+    """Warp initialised with its own messages at warnings and worse (no banner)."""
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
     wp.config.quiet = True
     wp.init()
+
+
+def start(parser, argv=None):
+    """The parsed command line (``argv``; None: ``sys.argv``), once logs at INFO go to the console
+    as bare messages and Warp is initialised quietly (:func:`quiet_warp`)."""
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    quiet_warp()
+    return args
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:

@@ -29,6 +29,7 @@ import numpy as np
 
 import common
 from warp_isph.analysis import free_sloshing_fit, third_order_period
+from warp_isph.figures import save_figure, subplots
 
 SEED = {"L": 0.1, "H": 0.065, "depth": 0.05, "a": 0.005}
 # other tanks: shallower than deep water and deeper (k h = 1.26, 3.1), larger and smaller,
@@ -90,9 +91,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--groups", default="seed,seed3d,tanks,scheme")
     ap.add_argument("--reuse", action="store_true", help="reuse completed runs of this commit")
-    args = ap.parse_args()
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    common.quiet_warp()
+    args = common.start(ap)
     groups = args.groups.split(",")
     rows = []
     if "seed" in groups:
@@ -150,12 +149,7 @@ def main() -> int:
 
 
 def figure(rows: list[dict]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(9, 5))
+    fig, ax = subplots(figsize=(9, 5))
     for r in rows:
         t = np.asarray(r["record"]["time"])
         x = np.asarray(r["record"]["cog_x"])
@@ -169,9 +163,7 @@ def figure(rows: list[dict]) -> None:
     ax.set_title("Free sloshing: liquid centre of gravity (inviscid)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(common.result_path("free_sloshing", ".png"), dpi=110)
-    plt.close(fig)
+    save_figure(fig, common.result_path("free_sloshing", ".png"), dpi=110)
 
 
 if __name__ == "__main__":

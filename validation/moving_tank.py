@@ -31,10 +31,11 @@ import numpy as np
 import warp as wp
 
 from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank
+from warp_isph.figures import save_figure, subplots
 from warp_isph.motion import TableMotion, UniformAccelerationMotion, loads_to_earth
 from warp_isph.probes import ProbeSet, WaveProbe
 
-from common import RESULTS, write_result  # noqa: E402
+from common import RESULTS, start, write_result  # noqa: E402
 log = logging.getLogger("validation.moving_tank")
 
 L, H, DEPTH = 0.1, 0.1, 0.05
@@ -108,24 +109,41 @@ def constant_acceleration(dx: float) -> dict:
     return {"summary": out, "series": rows, "profile": (PROFILE_X, eta), "fit": fit, "cloud": s0.to_numpy()}
 
 
+def step_from_rest(model, motion, t_end: float, probes=None, record_from: float = 0.0, max_steps: int = 100_000):
+    """Step ``model`` from rest to ``t_end`` [s] under ``motion`` (None: the tank at rest), default
+    solver options, at most ``max_steps`` steps. Returns (rows, positions, the solver's stats):
+    per step, t [s], the force [N/m] and moment [N m/m] of the liquid on the tank (tank axes),
+    then the elevations [m] of the wave ``probes`` from ``record_from`` [s] on (NaN before);
+    the particle positions [m] at the end."""
+    solver = SolverISPH(model, SolverConfig())
+    s0, s1, ctl = model.state(), model.state(), model.control()
+    ps = ProbeSet(solver, waves=probes) if probes else None
+    t, rows = 0.0, []
+    for _ in range(max_steps):
+        if t >= t_end:
+            break
+        if motion is not None:
+            motion.apply(ctl, t)
+        dt = solver.stable_dt(s0, ctl)
+        solver.step(s0, s1, ctl, dt)
+        s0, s1 = s1, s0
+        t += dt
+        ld = solver.loads()
+        row = [t, *ld.force, *ld.moment]
+        if ps is not None:
+            vals = ps.evaluate(s0) if t >= record_from else {p.name: math.nan for p in probes}
+            row += [vals[p.name] for p in probes]
+        rows.append(row)
+    return np.array(rows), s0.particle_x.numpy().copy(), solver.stats()
+
+
 def galilean(dx: float, t_end: float = 0.4) -> dict:
     surface = lambda p: 0.005 * np.cos(math.pi * (p[:, 0] + 0.5 * L) / L)  # noqa: E731
 
     def run(motion):
         model = ModelBuilder(Tank((L, 0.08), plane="yz"), dx).fill(DEPTH, surface=surface).finalize("cpu")
-        solver = SolverISPH(model, SolverConfig())
-        s0, s1, ctl = model.state(), model.state(), model.control()
-        t, rows = 0.0, []
-        while t < t_end:
-            if motion is not None:
-                motion.apply(ctl, t)
-            dt = solver.stable_dt(s0, ctl)
-            solver.step(s0, s1, ctl, dt)
-            s0, s1 = s1, s0
-            t += dt
-            ld = solver.loads()
-            rows.append([t, *ld.force, *ld.moment])
-        return np.array(rows), s0.particle_x.numpy().copy(), model.liquid_mass * model.gravity
+        rows, x, _ = step_from_rest(model, motion, t_end)
+        return rows, x, model.liquid_mass * model.gravity
 
     rest, x_rest, weight = run(None)
     moving, x_moving, _ = run(UniformAccelerationMotion(velocity=(0.0, 0.5, 0.0)))
@@ -148,12 +166,7 @@ def galilean(dx: float, t_end: float = 0.4) -> dict:
 
 
 def figure(results: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
+    fig, ax = subplots(1, 3, figsize=(14, 4.2))
     for r in results:
         s, rows = r["summary"], r["series"]
         m = s["liquid_mass_kg_per_m"]
@@ -186,18 +199,13 @@ def figure(results: list[dict], path: Path) -> None:
         a.legend(fontsize=7, loc=where)
     fig.suptitle(f"Uniform tank acceleration a = {ACCEL} m/s^2 (surge, ramped over {RAMP} s), "
                  f"nu = {NU} m^2/s; frames: tank axes, z up")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="coarse resolution only (dx = 5 mm)")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    wp.config.quiet = True
-    wp.init()
+    args = start(parser, argv)
     spacings = [0.005] if args.quick else [0.005, 0.0025]
     results = [constant_acceleration(dx) for dx in spacings]
     gal = [galilean(dx) for dx in spacings]

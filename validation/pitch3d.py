@@ -39,6 +39,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
+from warp_isph.figures import save_figure, subplots  # noqa: E402
 
 log = logging.getLogger("validation.pitch3d")
 
@@ -116,12 +117,7 @@ def compare(t_sph, p_sph, t_exp, p_exp, p2_mean: float) -> dict:
 
 
 def figure(t, rec: dict, ref: dict, res: dict, spacing: float, path: Path, zero: float = 0.0) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
+    fig, ax = subplots(2, 1, figsize=(11, 7), sharex=True)
     for a, name in zip(ax, PROBES):
         r = res[name]
         a.plot(t, rec[name] / 1000.0, "r-", lw=0.7, label=f"warp_isph, dx = {1000 * spacing:.1f} mm")
@@ -141,9 +137,7 @@ def figure(t, rec: dict, ref: dict, res: dict, spacing: float, path: Path, zero:
         a.grid(alpha=0.3)
     ax[1].set_xlabel("t [s]")
     fig.suptitle("Pitch 4 deg sin(2 t), 0.92 x 0.46 x 0.62 m tank, 75 % fill")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None) -> int:
@@ -151,9 +145,7 @@ def main(argv=None) -> int:
     p.add_argument("--spacing", type=float, default=None, help="particle spacing [m] (default: the case's)")
     p.add_argument("--reuse", action="store_true")
     common.add_variant_options(p)
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    common.quiet_warp()
+    args = common.start(p, argv)
     t0 = time.perf_counter()
     over = ([] if args.spacing is None else [f"numerics.spacing={args.spacing}"]) + args.extra
     name = "pitch-3d" if args.spacing is None else f"pitch-3d-{args.spacing:g}"

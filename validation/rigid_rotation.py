@@ -38,9 +38,10 @@ from pathlib import Path
 import numpy as np
 
 from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank
+from warp_isph.figures import save_figure, subplots
 from warp_isph.motion import TableMotion
 
-from common import RESULTS, write_result  # noqa: E402
+from common import RESULTS, start, write_result  # noqa: E402
 log = logging.getLogger("validation.rigid_rotation")
 
 L = H = 0.1
@@ -127,12 +128,7 @@ def compare(dx: float) -> dict:
 
 
 def figure(results: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
+    fig, ax = subplots(1, 3, figsize=(14, 4.2))
     for r in results:
         s, rows = r["summary"], r["series"]
         lab = f"dx = {1000 * s['spacing_m']:g} mm"
@@ -152,20 +148,14 @@ def figure(results: list[dict], path: Path) -> None:
         a.legend(fontsize=7)
     fig.suptitle(f"Full closed tank in rigid rotation, Omega = {OMEGA} rad/s about the tank centre (y axis); "
                  "tank axes, z up")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="coarse resolution only (dx = 5 mm)")
     parser.add_argument("--spacings", default=None, help="comma-separated spacings [m] (default 0.005,0.0025)")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
+    args = start(parser, argv)
     spacings = [0.005] if args.quick else [float(s) for s in (args.spacings or "0.005,0.0025").split(",")]
     results = [compare(dx) for dx in spacings]
     summ = [r["summary"] for r in results]

@@ -32,6 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
+from warp_isph.figures import save_figure, subplots  # noqa: E402
 
 log = logging.getLogger("validation.rom")
 
@@ -141,12 +142,7 @@ def _two_frequencies(t: np.ndarray, x: np.ndarray, w1: float) -> list[float]:
 
 
 def _spring_figure(t, out, path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+    fig, ax = subplots(figsize=(9, 3.5))
     ax.plot(t, 1e3 * out["sph"], "C1-", lw=1.0, label="SPH tank")
     ax.plot(t, 1e3 * out["rom"], "C0--", lw=1.0, label="ROM")
     ax.set_xlabel("time [s]")
@@ -154,17 +150,13 @@ def _spring_figure(t, out, path) -> None:
     ax.set_title("sway-sloshing tank on a spring (M = m_l, tuned to omega_1)")
     ax.legend()
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--workers", type=int, default=2)
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    common.quiet_warp()
+    args = common.start(p, argv)
     data, out = identification(args.workers)
     m1, th = data["modes"][0], data["theory"]["modes"][0]
     ident = {"omega": m1["omega"], "omega_theory": th["omega"], "omega_error": m1["omega"] / th["omega"] - 1.0,

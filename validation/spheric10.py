@@ -43,6 +43,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
+from warp_isph.figures import save_figure, subplots  # noqa: E402
 
 log = logging.getLogger("validation.spheric10")
 
@@ -183,12 +184,7 @@ def compare(peaks: list[dict], raw: list[dict]) -> list[dict]:
 
 def figure(rec: dict, mean: np.ndarray, tau: float, table: list[dict], spacing: float, path: Path,
            failed_at: float | None = None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(2, 1, figsize=(12, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    fig, ax = subplots(2, 1, figsize=(12, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     t, p = rec["time"], rec["p_left"]
     ax[0].plot(t, p / 1000.0, "-", color="salmon", lw=0.5, label=f"warp_isph p_left (every step), dx = {1000 * spacing:g} mm")
     ax[0].plot(t, mean / 1000.0, "r-", lw=1.0, label=f"its running mean over tau = dx / sqrt(g d) = {1000 * tau:.1f} ms")
@@ -215,9 +211,7 @@ def figure(rec: dict, mean: np.ndarray, tau: float, table: list[dict], spacing: 
     ax[1].plot(t, np.degrees(rec["roll"]), "k-", lw=0.8)
     ax[1].set(xlabel="t [s]", ylabel="roll [deg]")
     ax[1].grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None) -> int:
@@ -227,9 +221,7 @@ def main(argv=None) -> int:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--reuse", action="store_true")
     p.add_argument("--out-name", default=None, help="folder name under runs/validation and result name suffix")
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    common.quiet_warp()
+    args = common.start(p, argv)
     over = [f"numerics.end_time={args.end}", "output.interval=0.01", *args.overrides]
     if args.spacing is not None:
         over.insert(0, f"numerics.spacing={args.spacing}")

@@ -52,6 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
 from warp_isph.analysis import fit_forced_harmonic, linear_sway_force_ratio  # noqa: E402
+from warp_isph.figures import save_figure, subplots  # noqa: E402
 
 log = logging.getLogger("validation.sway_sloshing")
 
@@ -281,12 +282,7 @@ def force_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str = ""
 
 
 def figure(el: dict, fo: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(2, 1, figsize=(12, 7.5))
+    fig, ax = subplots(2, 1, figsize=(12, 7.5))
     s, e = el["series"], el["summary"]
     ax[0].plot(s["t"], 1000 * s["series"], "k-", lw=1.2, label="Faltinsen linear series (200 modes), at the probe")
     ax[0].plot(s["t"], 1000 * s["linear_ramped"], "c--", lw=0.8, label="linear, the case's ramped start")
@@ -313,9 +309,7 @@ def figure(el: dict, fo: dict, path: Path) -> None:
     ax[1].legend(fontsize=8, loc="upper left")
     ax[1].grid(alpha=0.3)
     fig.suptitle("Forced sway, L = 0.57 m, h = 0.15 m, A = 5 mm (tank frame y = Faltinsen's x)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None) -> int:
@@ -324,9 +318,7 @@ def main(argv=None) -> int:
     p.add_argument("--reuse", action="store_true", help="analyse completed runs in runs/validation/")
     p.add_argument("--skip-force", action="store_true", help="only the elevation run")
     common.add_variant_options(p)
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    common.quiet_warp()
+    args = common.start(p, argv)
     t0 = time.perf_counter()
     ref = check_reference()
     log.info("series check against the table: max |d eta| = %.2e mm, max |d ratio| = %.2e",

@@ -88,9 +88,7 @@ def seed_convergence(workers: int) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--workers", type=int, default=2)
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    common.quiet_warp()
+    args = common.start(p, argv)
     rao = sway_rao(args.workers)
     for pt in rao["points"]:
         log.info("sway sigma/omega1 %.2f: fy %.4g N/m, Faltinsen %.4g N/m, %+.1f %%%s", pt["sigma_over_omega1"],

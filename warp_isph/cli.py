@@ -206,14 +206,11 @@ def _has_matplotlib() -> bool:
 
 def _refuse_unfinished(out: Path, overwrite: bool) -> None:
     """CaseError when ``out`` holds the checkpoint of a run that did not complete (unless ``overwrite``)."""
-    import json
+    from .run_files import read_summary
 
     if overwrite or not (out / "checkpoint.npz").is_file():
         return
-    try:
-        prev = json.loads((out / "summary.json").read_text())
-    except (OSError, ValueError):
-        prev = {}
+    prev = read_summary(out)
     if prev.get("status") == "completed":
         return
     raise CaseError(f"{out}: holds the checkpoint of a run that did not complete ({prev.get('status', 'no summary')}"

@@ -283,13 +283,15 @@ def _tank_loads(sim: Simulation, point: np.ndarray) -> TankLoads:
     return TankLoads(force, moment, rot @ force, rot @ moment, point)
 
 
-def _point(value, name: str) -> np.ndarray:
+def _point(value, name: str, expected: str = "must be [x, y, z] in metres, tank frame") -> np.ndarray:
+    """``value`` as a point [x, y, z] [m] (float64); CaseError "<name> <expected> (got <value>)"
+    unless it is three finite numbers."""
     try:
         p = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         p = np.zeros(0)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise CaseError(f"{name} must be [x, y, z] in metres, tank frame (got {value!r})")
+        raise CaseError(f"{name} {expected} (got {value!r})")
     return p
 
 

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 import numpy as np
 
 from .analysis import free_sloshing_fit
+from .figures import save_figure, subplots
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -22,15 +23,10 @@ def write_report(case: Case, sim: Simulation, history: Mapping[str, Sequence[flo
     ``history``: output columns by name. Returns ``{"report": str(path)}``; raises ImportError
     without matplotlib, KeyError for a missing column.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     t = np.asarray(history["time"])
     per = " [N/m]" if sim.model.dim == 2 else " [N]"
     check = free_sloshing_fit(case.data, history)
-    fig, axes = plt.subplots(3 if check else 2, 1, figsize=(9, 9 if check else 7), sharex=True)
+    fig, axes = subplots(3 if check else 2, 1, figsize=(9, 9 if check else 7), sharex=True)
     ax = axes[0]
     for c in ("fx", "fy", "fz"):
         ax.plot(t, history[c], label=c)
@@ -60,7 +56,5 @@ def write_report(case: Case, sim: Simulation, history: Mapping[str, Sequence[flo
         ax.legend(loc="best", fontsize=8)
         ax.grid(alpha=0.3)
     ax.set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
     return {"report": str(path)}

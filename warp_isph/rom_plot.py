@@ -6,23 +6,20 @@ from pathlib import Path
 
 import numpy as np
 
+from .figures import save_figure, subplots
+
 
 def plot_rom(data: dict, out_dir: Path) -> Path:
     """Three panels: modal frequencies, masses and heights (identified and linear theory); the force
     ratio |F| / (m_l sigma^2 A) of the forced runs, the ROM and linear theory; the horizontal force
     of one forced run, SPH and the ROM replayed on its motion. Returns the figure's path."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from .rom import RomSpec
     from .rom_identify import _steady
 
     spec = RomSpec(**{k: data[k] for k in ("dof", "axis", "liquid_mass", "depth", "reference_point", "gravity",
                                            "rigid_mass", "rigid_height", "modes", "dim", "plane")})
     th = data["theory"]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3))
+    fig, axes = subplots(1, 3, figsize=(15, 4.3))
     ax = axes[0]
     n = np.arange(1, len(spec.modes) + 1)
     for key, marker, label in (("omega", "o", "omega_n [rad/s]"), ("mass", "s", "m_n / m_l x 10"),
@@ -68,9 +65,5 @@ def plot_rom(data: dict, out_dir: Path) -> Path:
         ax.set_ylabel(f"{name} [N{'/m' if spec.dim == 2 else ''}]")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(out_dir) / "rom.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, Path(out_dir) / "rom.png", dpi=110)
 

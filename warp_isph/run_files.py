@@ -53,6 +53,19 @@ def write_json(path: Path, data: dict) -> None:
     atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=2).encode()))
 
 
+def read_json(path: Path):
+    """The JSON value in ``path``; None when the file is missing or is not JSON."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def read_summary(out_dir: Path) -> dict:
+    """A run folder's ``summary.json`` ({} when there is none, or it cannot be read)."""
+    return read_json(Path(out_dir) / "summary.json") or {}
+
+
 def write_checkpoint(out_dir: Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
     """``out_dir/checkpoint.npz`` (everything; atomic) and ``checkpoint.json`` (the metadata, to read)."""
     out_dir = Path(out_dir)
@@ -177,11 +190,8 @@ class RunLock:
             self._held = False
 
     def _holder(self) -> dict | None:
-        try:
-            data = json.loads(self.path.read_text())
-            return data if isinstance(data, dict) else None
-        except (OSError, ValueError):
-            return None
+        data = read_json(self.path)
+        return data if isinstance(data, dict) else None
 
     @staticmethod
     def _alive(holder: dict) -> bool:

@@ -19,7 +19,6 @@ run's on the same device.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import sys
@@ -35,7 +34,7 @@ from .errors import CaseError, OutputError, SimulationError
 from .frames import RunInfo
 from .outputs import CsvWriter
 from .run_files import (CHECKPOINT_NAME, AppendCsvFile, RunLock, check_continuable, csv_checksum,  # noqa: F401
-                        read_checkpoint, write_checkpoint, write_json)
+                        read_checkpoint, read_summary, write_checkpoint, write_json)
 from .resume_inputs import file_sha, motion_table_arrays, stored_motion, warn_edited_case
 from .run_control import StopFlag, progress_line
 from .simulation import DT_FLOOR_FACTOR, START_AT_REST_SPEED, Simulation  # noqa: F401 (re-exported)
@@ -361,15 +360,9 @@ def resume_run(out_dir: Path, device: wp.DeviceLike = None, writers: Sequence[Fr
 
 
 def _resume(out_dir: Path, device, writers, progress, checkpoint_every) -> dict:
-    summary_path = out_dir / "summary.json"
-    if summary_path.is_file():
-        try:
-            prev = json.loads(summary_path.read_text())
-        except (OSError, ValueError):
-            prev = {}
-        if prev.get("status") == "completed":
-            raise CaseError(f"{out_dir}: the run already completed (summary.json); allowed: the output folder "
-                            "of an interrupted or failed run")
+    if read_summary(out_dir).get("status") == "completed":
+        raise CaseError(f"{out_dir}: the run already completed (summary.json); allowed: the output folder "
+                        "of an interrupted or failed run")
     case, arrays, meta = load_checkpoint_case(out_dir)
     every = _check_every(checkpoint_every) if checkpoint_every is not None else meta.get("checkpoint_every")
     motion = stored_motion(case, arrays, meta)

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .coupling import CoupledTank, StepLoads, TankLoads, TankSnapshot
+from .coupling import CoupledTank, StepLoads, TankLoads, TankSnapshot, _point
 from .errors import CaseError
 from .motion import in_plane
 
@@ -39,13 +39,8 @@ TANK_KEYS = ("name", "case", "position", "orientation", "width", "set")
 
 
 def _vector(value, where: str) -> np.ndarray:
-    try:
-        v = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        v = np.zeros(0)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise CaseError(f"{where}: expected [x, y, z] in metres (got {value!r})")
-    return v
+    """``value`` as [x, y, z] [m]; CaseError "<where>: expected [x, y, z] in metres" otherwise."""
+    return _point(value, f"{where}:", "expected [x, y, z] in metres")
 
 
 @dataclass(frozen=True, eq=False)

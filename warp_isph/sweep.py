@@ -33,6 +33,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .errors import CaseError
+from .run_files import read_json, read_summary
 
 log = logging.getLogger(__name__)
 
@@ -134,10 +135,7 @@ def plan(case: str, vary: Sequence[tuple[str, Sequence]], out_dir: Path, overrid
     out_dir = Path(out_dir)
     path = out_dir / "sweep.json"
     if path.is_file():
-        try:
-            old = json.loads(path.read_text())
-        except (OSError, ValueError):
-            old = None
+        old = read_json(path)
         same = old is not None and {k: v for k, v in old.items() if k != "case"} == \
             {k: v for k, v in spec.items() if k != "case"}
         if same and old["case"] != case:      # the same case at another path (a moved folder)
@@ -164,14 +162,9 @@ def run_point(case: str, overrides: Sequence[str], out_dir: str, device: str = "
     from .runner import resume_run, run_case
 
     out = Path(out_dir)
-    summary = out / "summary.json"
-    if summary.is_file():
-        try:
-            prev = json.loads(summary.read_text())
-        except (OSError, ValueError):
-            prev = {}
-        if prev.get("status") == "completed":
-            return {**prev, "skipped": True}
+    prev = read_summary(out)
+    if prev.get("status") == "completed":
+        return {**prev, "skipped": True}
     try:
         # one thread per point: the sweep puts one point on each worker, one worker on each core
         c = Case.load(case, ["numerics.threads=1", *overrides])

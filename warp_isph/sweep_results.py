@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import fit_forced_harmonic, linear_period, linear_sway_force_ratio
+from .figures import save_figure, subplots
 
 log = logging.getLogger(__name__)
 
@@ -212,17 +213,12 @@ def _plots(spec: dict, rows: list[dict], keys: list[str], out_dir: Path) -> None
 
 
 def _rao(spec: dict, rows: list[dict], keys: list[str], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from .case import Case
 
     rows = [r for r in rows if "sigma_over_omega1" in r]
     name = max(LOADS[:3], key=lambda n: max(abs(r.get(f"{n}_amp", 0.0)) for r in rows))
     others = [] if spec.get("zip") else [k for k in keys if k != "motion.period"]   # zipped: one curve
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(8, 6.5), sharex=True)
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault(tuple(r.get(k) for k in others if k in r), []).append(r)
@@ -254,19 +250,12 @@ def _rao(spec: dict, rows: list[dict], keys: list[str], path: Path) -> None:
     ax1.legend()
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _convergence(rows: list[dict], keys: list[str], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     figs = [f for f in (*FREE, *[f"{n}_amp" for n in LOADS]) if any(isinstance(r.get(f), float) for r in rows)]
-    fig, axes = plt.subplots(1, max(1, len(figs)), figsize=(4 * max(1, len(figs)), 3.5), squeeze=False)
+    fig, axes = subplots(1, max(1, len(figs)), figsize=(4 * max(1, len(figs)), 3.5), squeeze=False)
     rs = sorted(rows, key=lambda r: float(r["numerics.spacing"]))
     for ax, f in zip(axes[0], figs):
         ax.plot([1e3 * float(r["numerics.spacing"]) for r in rs], [r.get(f, math.nan) for r in rs], "o-")
@@ -274,9 +263,7 @@ def _convergence(rows: list[dict], keys: list[str], path: Path) -> None:
         ax.set_xlabel("spacing [mm]")
         ax.set_title(f)
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def read_table(path: Path) -> list[dict]:

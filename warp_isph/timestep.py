@@ -37,18 +37,31 @@ def stable_dt(solver: SolverISPH, state: State, control: Control) -> float:
                   outputs=[solver.speed_partial], device=dev)
         wp.launch(max_partials, dim=1, inputs=[solver.speed_partial, nch], outputs=[solver.speed], device=dev)
         a_press = float(solver.speed.numpy()[0]) / state.last_dt
-    dt = cfg.dt_max
-    if vmax > 0.0:
-        dt = min(dt, cfg.cfl * m.spacing / vmax)
-    if m.viscosity > 0.0:
-        dt = min(dt, VISCOUS_DT_FACTOR * m.spacing**2 / m.viscosity)
     fm = control.motion
-    L = float(np.max(m.tank.lengths3()))
-    amax = (np.linalg.norm(np.array(fm.gravity)) + np.linalg.norm(np.array(fm.accel)) + a_press
-            + np.linalg.norm(np.array(fm.omega_dot)) * L + np.linalg.norm(np.array(fm.omega)) ** 2 * L)
-    if amax > 0.0:
-        dt = min(dt, FORCE_DT_FACTOR * math.sqrt(m.h / amax))
+    dt = stable_step(vmax, a_press, *(np.array(v) for v in (fm.gravity, fm.accel, fm.omega, fm.omega_dot)),
+                     spacing=m.spacing, h=m.h, viscosity=m.viscosity, length=float(np.max(m.tank.lengths3())),
+                     cfl=cfg.cfl, dt_max=cfg.dt_max)
     state.stable_dt = dt
+    return dt
+
+
+def stable_step(v_max: float, a_press: float, gravity, accel, omega, omega_dot, *, spacing: float, h: float,
+                viscosity: float, length: float, cfl: float, dt_max: float) -> float:
+    """The stable time step [s] of :func:`stable_dt` from its host-side inputs: the largest fluid
+    speed ``v_max`` [m/s], the last step's pressure acceleration ``a_press`` [m/s^2], the frame's
+    gravity and origin acceleration [m/s^2], rate [rad/s] and angular acceleration [rad/s^2]
+    (tank axes, 3-vectors), the particle spacing and smoothing length [m], the kinematic
+    viscosity [m^2/s], the tank's largest side ``length`` [m] (the lever of the rotation terms),
+    the CFL number and the largest step ``dt_max`` [s]."""
+    dt = dt_max
+    if v_max > 0.0:
+        dt = min(dt, cfl * spacing / v_max)
+    if viscosity > 0.0:
+        dt = min(dt, VISCOUS_DT_FACTOR * spacing**2 / viscosity)
+    amax = (np.linalg.norm(gravity) + np.linalg.norm(accel) + a_press
+            + np.linalg.norm(omega_dot) * length + np.linalg.norm(omega) ** 2 * length)
+    if amax > 0.0:
+        dt = min(dt, FORCE_DT_FACTOR * math.sqrt(h / amax))
     return dt
 
 

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from warp_isph.figures import save_figure, subplots
+
 HERE = Path(__file__).resolve().parent
 CASE = HERE / "antiroll_tank.toml"
 SHIP_SCRIPT = HERE / "ship_roll.py"
@@ -186,12 +188,7 @@ def plot(free: dict, frozen: dict, d: dict, path: Path, free_label: str = "liqui
          roll_label: str = "roll [deg] (SNAME, starboard down +)", how: str = "libcosimpy co-simulation",
          resonance: str = "the ship's roll resonance") -> None:
     """Roll with the liquid free and frozen (top) and the tank and wave moments (bottom)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(9, 6.5), sharex=True)
     ax1.plot(frozen["time"], np.degrees(frozen["roll"]), color="0.45", lw=1.0, label="liquid frozen (rigid)")
     ax1.plot(free["time"], np.degrees(free["roll"]), color="C0", lw=1.2, label=free_label)
     ax1.set_ylabel(roll_label)
@@ -204,24 +201,47 @@ def plot(free: dict, frozen: dict, d: dict, path: Path, free_label: str = "liqui
     ax2.set_ylabel("moment [N m]")
     ax2.legend(loc="upper left")
     ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def parser(doc: str, results: Path, quick: str) -> argparse.ArgumentParser:
+    """The options the coupled examples share: ``--t-end`` [s], ``--quick`` (3 s only; ``quick``
+    says what else it leaves out) and ``--results`` (the folder written, default ``results``)."""
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
     p.add_argument("--t-end", type=float, default=20.0, help="simulated time [s] (default 20)")
-    p.add_argument("--quick", action="store_true", help="3 s only, no figure (smoke test)")
-    p.add_argument("--results", type=Path, default=HERE / "results")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a tank case key when building the tank FMU, e.g. numerics.cfl=0.2")
+    p.add_argument("--quick", action="store_true", help=f"3 s only, {quick}")
+    p.add_argument("--results", type=Path, default=results)
+    return p
+
+
+def start(p: argparse.ArgumentParser, argv=None) -> tuple[argparse.Namespace, float]:
+    """(the parsed command line, the simulated time [s]: 3 with ``--quick``, else ``--t-end``),
+    once logs at INFO go to the console as bare messages and Warp's own at warnings only."""
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
-    t_end = 3.0 if args.quick else args.t_end
+    return args, (3.0 if args.quick else args.t_end)
+
+
+def write_results(folder: Path, name: str, result: dict, draw) -> None:
+    """``<folder>/<name>.json`` and the figure ``draw(path)`` draws at ``<folder>/<name>_roll.png``
+    (without matplotlib, a warning instead of the figure)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{name}.json").write_text(json.dumps(result, indent=2))
+    try:
+        draw(folder / f"{name}_roll.png")
+    except ImportError:
+        log.warning("matplotlib is not installed: no figure (pip install matplotlib)")
+    log.info("wrote %s", folder)
+
+
+def main(argv=None) -> int:
+    p = parser(__doc__, HERE / "results", "no figure (smoke test)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a tank case key when building the tank FMU, e.g. numerics.cfl=0.2")
+    args, t_end = start(p, argv)
     d = design()
     check_design(d)
     log.info("tank: first sloshing mode %.3f rad/s (T = %.3f s); liquid %.1f kg; ship tuned: inertia %.3f kg m2, "
@@ -250,13 +270,7 @@ def main(argv=None) -> int:
              result["roll_amplitude_free_deg"], result["roll_amplitude_frozen_deg"],
              result["amplitude_ratio_free_over_frozen"], free["wall_s"])
     if not args.quick:
-        args.results.mkdir(parents=True, exist_ok=True)
-        (args.results / "antiroll.json").write_text(json.dumps(result, indent=2))
-        try:
-            plot(free, frozen, d, args.results / "antiroll_roll.png")
-        except ImportError:
-            log.warning("matplotlib is not installed: no figure (pip install matplotlib)")
-        log.info("wrote %s", args.results)
+        write_results(args.results, "antiroll", result, lambda path: plot(free, frozen, d, path))
     return 0
 
 

@@ -22,8 +22,6 @@ corrector's change of the tank moment, wall times) and
 
 from __future__ import annotations
 
-import argparse
-import json
 import logging
 import math
 import sys
@@ -35,7 +33,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ANTIROLL = HERE.parent / "antiroll_tank"
 sys.path.insert(0, str(ANTIROLL))
-from run import amplitude, design, plot  # noqa: E402  (the anti-roll example's ship design and figure)
+from run import amplitude, design, parser, plot, start, write_results  # noqa: E402  (the anti-roll example's)
 
 log = logging.getLogger("python_coupling")
 
@@ -115,17 +113,10 @@ def run_coupled(d: dict, t_end: float, h: float) -> dict:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--t-end", type=float, default=20.0, help="simulated time [s] (default 20)")
+    p = parser(__doc__, HERE / "results", "no files (smoke test)")
     p.add_argument("--step", type=float, default=0.02, help="ship step [s] (default 0.02)")
-    p.add_argument("--quick", action="store_true", help="3 s only, no files (smoke test)")
-    p.add_argument("--results", type=Path, default=HERE / "results")
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
-    t_end, h = (3.0 if args.quick else args.t_end), args.step
+    args, t_end = start(p, argv)
+    h = args.step
     d = design()
     frozen = run_frozen(d, t_end, h)
     free = run_coupled(d, t_end, h)
@@ -148,15 +139,10 @@ def main(argv=None) -> int:
              result["roll_amplitude_frozen_deg"], result["amplitude_ratio_free_over_frozen"],
              result["corrector_change_rms_over_moment_amplitude"], free["wall_s"], free["sph_steps"])
     if not args.quick:
-        args.results.mkdir(parents=True, exist_ok=True)
-        (args.results / "python_coupling.json").write_text(json.dumps(result, indent=2))
-        try:
-            plot(free, frozen, d, args.results / "python_coupling_roll.png",
-                 free_label="liquid free (warp_isph CoupledTank)", roll_label="roll [deg] (z up, port up +)",
-                 how=f"Python predictor-corrector, ship step {h * 1e3:.0f} ms", resonance="the roll resonance")
-        except ImportError:
-            log.warning("matplotlib is not installed: no figure (pip install matplotlib)")
-        log.info("wrote %s", args.results)
+        write_results(args.results, "python_coupling", result, lambda path: plot(
+            free, frozen, d, path, free_label="liquid free (warp_isph CoupledTank)",
+            roll_label="roll [deg] (z up, port up +)", how=f"Python predictor-corrector, ship step {h * 1e3:.0f} ms",
+            resonance="the roll resonance"))
     return 0
 
 

@@ -14,7 +14,6 @@ Writes ``results/ship_tanks.json`` and ``results/ship_tanks_roll.png``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import math
@@ -24,10 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from warp_isph.figures import save_figure, subplots
+
 HERE = Path(__file__).resolve().parent
 ANTIROLL = HERE.parent / "antiroll_tank"
 sys.path.insert(0, str(ANTIROLL))
-from run import SHIP_GROUPS, SHIP_SCRIPT, SHIP_UNIT_DEFINITIONS, SHIP_UNITS, amplitude, design  # noqa: E402
+from run import SHIP_GROUPS, SHIP_SCRIPT, SHIP_UNIT_DEFINITIONS, SHIP_UNITS, amplitude, design, parser, start  # noqa: E402
 
 log = logging.getLogger("ship_tanks")
 
@@ -69,12 +70,7 @@ def run(t_end: float, step: float = 0.01) -> dict:
 
 
 def plot(res: dict, single: float | None, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(9, 6), sharex=True)
     ax1.plot(res["time"], np.degrees(res["roll"]), "C0-", lw=1.2, label="two tank sections (ship FMU)")
     if single is not None:
         ax1.axhline(single, color="0.5", ls="--", lw=0.8, label=f"antiroll_tank, one tank: {single:.3f} deg")
@@ -89,22 +85,11 @@ def plot(res: dict, single: float | None, path: Path) -> None:
     ax2.set_ylabel("moment [N m]")
     ax2.legend(loc="upper right")
     ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--t-end", type=float, default=20.0)
-    p.add_argument("--quick", action="store_true", help="3 s only, no files")
-    p.add_argument("--results", type=Path, default=HERE / "results")
-    args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    import warp as wp
-
-    wp.config.log_level = wp.LOG_WARNING
-    t_end = 3.0 if args.quick else args.t_end
+    args, t_end = start(parser(__doc__, HERE / "results", "no files"), argv)
     d = design()
     build(HERE / "build")
     res = run(t_end)
