@@ -45,7 +45,7 @@ wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # Warp >= 1.19: silence co
 from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank  # noqa: E402
 from warp_isph.kernels import neighbours as KN  # noqa: E402
 from warp_isph.kernels.sph import kernel_grad, kernel_w, kernel_w_grad_factor  # noqa: E402
-from warp_isph.kernels.types import pairs, sph_constants  # noqa: E402
+from warp_isph.kernels.types import fields, pairs, sph_constants  # noqa: E402
 from warp_isph.operators import SPHOperators  # noqa: E402
 from warp_isph.sph import kernel_alpha, kernel_id, kernel_values  # noqa: E402
 
@@ -611,7 +611,8 @@ def test_wall_contact_needs_liquid_within_three_quarters_of_the_support():
     contact = wp.zeros(n, dtype=wp.int32, device=DEVICE)
     liquid = wp.zeros(n, dtype=float, device=DEVICE)
     sph = sph_constants(0.1, 1000.0, 1.0 / h, kernel_alpha("cubic", 2, h), kernel_id("cubic"))
-    wp.launch(KS.density, dim=n, inputs=[0, xa, va, pairs(count, index, nf, sph), float(KS.WALL_CONTACT_Q)],
+    wp.launch(KS.density, dim=n, inputs=[0, fields(xa, va, rho), pairs(count, index, nf, sph),
+                                         float(KS.WALL_CONTACT_Q)],
               outputs=[rho, div, contact, liquid], device=DEVICE)
     c = contact.numpy()
     assert KS.WALL_CONTACT_Q == 1.5

@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 import warp as wp
 
-from .kernels.types import FrameMotion
+from .kernels.types import Fields, FrameMotion, fields
 from .kinematics import FrameKinematics, frame_kinematics
 
 FLUID = 0
@@ -93,6 +93,14 @@ class State:
         self.last_dt = 0.0
         self.relaxation_dt = 0.0
         self.stable_dt = 0.0
+
+    def fields(self) -> Fields:
+        """The state's positions, velocities and densities as one kernel argument (made once: the
+        arrays of a state never change, only their values)."""
+        f = self.__dict__.get("_fields")
+        if f is None:
+            f = self._fields = fields(self.particle_x, self.particle_v, self.particle_rho)
+        return f
 
     def check_same_layout(self, other: "State", what: str = "state") -> None:
         """Raise ValueError unless ``other`` is a State with this state's particle counts;

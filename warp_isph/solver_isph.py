@@ -37,7 +37,7 @@ from .timestep import check_step, stable_dt, time_scale
 from .sph import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
 from .threads import RowLauncher, resolve_threads
 from .kernels.counters import FOLD_MAX
-from .kernels.types import PPEMatrix, pairs, ppe_matrix, sph_constants
+from .kernels.types import PPEMatrix, TankBox, fields, pairs, ppe_matrix, sph_constants
 
 
 log = logging.getLogger(__name__)
@@ -170,7 +170,8 @@ class SolverISPH:
         axes = np.ones(3)
         if model.dim == 2:
             axes[1 if model.tank.plane == "xz" else 0] = 0.0
-        self._box_lo, self._box_hi, self._box_axes = wp.vec3(*lo), wp.vec3(*hi), wp.vec3(*axes)
+        self._box = TankBox()
+        self._box.lo, self._box.hi, self._box.axes = wp.vec3(*lo), wp.vec3(*hi), wp.vec3(*axes)
         self.wall_hits = z(wp.int32, 1)
         self.rho_rest = wp.array(model.rest_densities(), dtype=float, device=dev)
         self._layout = State(0, dev)
@@ -232,9 +233,8 @@ class SolverISPH:
         wp.launch(KS.particle_volume, dim=self.n, inputs=[state_out.particle_rho, m.n_fluid, m.particle_mass,
                                                           m.rho_ref], outputs=[self.volume], device=self.device)
         self.rows.launch(KSH.shift_compute, self.n, split=m.n_fluid,
-                  inputs=[state_out.particle_x, state_out.particle_v, self.volume, self.pairs, self.dirichlet,
-                          self._w_dx, coef, 0.2 * m.spacing, self.plane_normal, self._box_lo, self._box_hi,
-                          self._box_axes],
+                  inputs=[state_out.fields(), self.volume, self.pairs, self.dirichlet, self._w_dx, coef,
+                          0.2 * m.spacing, self.plane_normal, self._box],
                   outputs=[self.shift_dr, self.shift_v])
         wp.launch(KSH.shift_apply, dim=self.n, inputs=[self.shift_dr, self.shift_v, m.n_fluid],
                   outputs=[state_out.particle_x, state_out.particle_v], device=self.device)
@@ -251,10 +251,11 @@ class SolverISPH:
 
     def _predict(self, state_in: State, state_out: State, control: Control) -> None:
         m = self.model
+        # the step's predicted fields x*, u*, rho* (u* is the output state's)
+        self._star = fields(self.x_star, state_out.particle_v_star, self.rho_star)
         # without viscosity the predictor has no pair loop: too short to be worth a split
         self.rows.launch(KS.predict, self.n, split=m.n_fluid if m.viscosity > 0.0 else 0,
-                  inputs=[state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.pairs,
-                          m.viscosity, control.frame, self.dt,
+                  inputs=[state_in.fields(), self.pairs, m.viscosity, control.frame, self.dt,
                           self.plane_normal, self.scheme.predictor_theta, self.config.side_wall_damping,
                           float(self._wall_neumann)],
                   outputs=[self.x_star, state_out.particle_v_star, self.acc_visc])
@@ -262,7 +263,8 @@ class SolverISPH:
     def _density(self, state_out: State, control: Control) -> None:
         """Density and velocity divergence at r*, then free-surface / dry-wall rows."""
         m, dev, n, nf, pr = self.model, self.device, self.n, self.model.n_fluid, self.pairs
-        self.rows.launch(KS.density, n, [self.x_star, state_out.particle_v_star, pr, self._contact_q],
+        star = self._star
+        self.rows.launch(KS.density, n, [star, pr, self._contact_q],
                          [self.rho_star, self.div_v, self.fluid_nbrs, self.liquid])
         wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest], outputs=[self.ratio], device=dev)
         wp.launch(KS.particle_volume, dim=n, inputs=[self.rho_star, nf, m.particle_mass, m.rho_ref],
@@ -270,7 +272,7 @@ class SolverISPH:
         sf = self.surface
         measure = self.ratio
         if self.scheme.free_surface == "divergence":
-            self.rows.launch(KS.div_position, n, [self.x_star, self.volume, pr],
+            self.rows.launch(KS.div_position, n, [star, self.volume, pr],
                              [self.surface_measure])
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
@@ -282,13 +284,13 @@ class SolverISPH:
                       inputs=[self.ratio, pr, sf.second],
                       outputs=[self.dirichlet], device=dev)
         wp.launch(KS.surface_pressure, dim=n,
-                  inputs=[self.x_star, state_out.particle_v_star, self.dirichlet, pr, m.spacing,
+                  inputs=[star, self.dirichlet, pr, m.spacing,
                           self._r_top, self._r_second, control.frame, self.liquid],
                   outputs=[self.p_dir], device=dev)
 
     def _assemble(self, state_in: State, state_out: State, control: Control) -> None:
         self.rows.launch(KS.assemble_ppe, self.n,
-                  inputs=[self.x_star, self.rho_star, self.pairs, self.dirichlet, self.p_dir, state_in.particle_p,
+                  inputs=[self._star, self.pairs, self.dirichlet, self.p_dir, state_in.particle_p,
                           self.rho_rest, self.div_v, self._w_div, self._w_rho, self._dt_rho, self._rho_near,
                           self.dt, self._wall_neumann, control.frame],
                   outputs=[self.ppe, self.cg.b, self.cg.x])
@@ -327,20 +329,15 @@ class SolverISPH:
         wp.launch(KS.pressure_term, dim=self.n, inputs=[self.cg.x, self.rho_star, m.n_fluid, m.rho_ref],
                   outputs=[self.p_term], device=self.device)
         self.rows.launch(KS.correct, self.n, split=m.n_fluid, counter=self.wall_hits,
-                  inputs=[state_in.particle_x, state_in.particle_v, self.x_star, state_out.particle_v_star,
-                          self.rho_star,
-                          self.cg.x, self.p_term, self.pairs, self.dt,
-                          self._box_lo, self._box_hi, self._box_axes],
-                  outputs=[state_out.particle_x, state_out.particle_v, state_out.particle_rho,
-                           state_out.particle_p])
+                  inputs=[state_in.fields(), self._star, self.cg.x, self.p_term, self.pairs, self.dt, self._box],
+                  outputs=[state_out.fields(), state_out.particle_p])
 
     def _loads(self, state_in: State, state_out: State) -> None:
         m = self.model
         # one launch: the pair loops are the wall rows', a small share of the particles
         wp.launch(wall_loads, dim=self.n, device=self.device,
-                  inputs=[0, state_in.particle_x, state_in.particle_v, state_in.particle_rho, self.x_star,
-                          self.rho_star, state_out.particle_p, state_out.particle_x, self.pairs, m.viscosity,
-                          self.ref],
+                  inputs=[0, state_in.fields(), self._star, state_out.particle_p, state_out.particle_x, self.pairs,
+                          m.viscosity, self.ref],
                   outputs=[self.load_rows])
         self.load_reduce(self.load_rows, self.n)
 

@@ -66,7 +66,7 @@ def wall_rest_density(b, walls: np.ndarray, full: np.ndarray, mass: float, dev) 
     have a cut support, so their rest density is below the liquid's)."""
     from .kernels import neighbours as KN
     from .kernels import step as KS
-    from .kernels.types import pairs, sph_constants
+    from .kernels.types import fields, pairs, sph_constants
 
     pts = np.concatenate([walls, full]).astype(np.float32)
     n = len(pts)
@@ -94,6 +94,6 @@ def wall_rest_density(b, walls: np.ndarray, full: np.ndarray, mass: float, dev) 
     vel = wp.zeros(n, dtype=wp.vec3, device=dev)
     alpha = kernel_alpha(b.kernel, b.tank.dim, b.h)
     sph = sph_constants(mass, 1.0, 1.0 / b.h, alpha, kernel_id(b.kernel))
-    wp.launch(KS.density, dim=n, inputs=[0, x, vel, pairs(count, index, 0, sph), 2.0],
+    wp.launch(KS.density, dim=n, inputs=[0, fields(x, vel, rho), pairs(count, index, 0, sph), 2.0],
               outputs=[rho, div, nfl, liquid], device=dev)
     return rho.numpy()[: len(walls)]

@@ -4,21 +4,12 @@
 import warp as wp
 
 from .sph import beyond_support, kernel_grad_factor, kernel_w, kernel_w_grad_factor, pair_density
-from .types import Pairs
+from .types import Fields, Pairs
 
 
 @wp.kernel
-def density(
-    offset: int,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    pr: Pairs,
-    contact_q: float,
-    rho: wp.array(dtype=float),
-    div_v: wp.array(dtype=float),
-    fluid_neighbours: wp.array(dtype=wp.int32),
-    liquid: wp.array(dtype=float),
-):
+def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.array(dtype=float),
+            div_v: wp.array(dtype=float), fluid_neighbours: wp.array(dtype=wp.int32), liquid: wp.array(dtype=float)):
     """Summation density, eq. (13) with A = rho, over fluid and wall particles,
     and the velocity divergence in difference form,
     div u_i = sum_j (m/rho_ref) (u_j - u_i) . grad_i W_ij (exact for a uniform
@@ -32,8 +23,8 @@ def density(
     values at a free surface, small for a splash against a wall."""
     i = wp.tid() + offset
     sph = pr.sph
-    xi = x[i]
-    vi = v[i]
+    xi = star.x[i]
+    vi = star.v[i]
     w0 = sph.mass * kernel_w(0.0, sph.inv_h, sph.alpha, sph.kind)
     s = w0
     sw = float(0.0)
@@ -41,13 +32,13 @@ def density(
     nf = int(0)
     for k in range(pr.count[i]):
         j = pr.index[i, k]
-        rij = xi - x[j]
+        rij = xi - star.x[j]
         if beyond_support(rij, sph.inv_h):
             continue
         r2 = wp.dot(rij, rij)
         w, f = kernel_w_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
         s += sph.mass * w
-        d += wp.dot(v[j] - vi, rij) * f
+        d += wp.dot(star.v[j] - vi, rij) * f
         if j < pr.n_fluid:
             # q as the kernels compute it (a contact at q = 2 - 1 ulp must also have a PPE weight)
             if wp.sqrt(r2) * sph.inv_h < contact_q:
@@ -61,22 +52,16 @@ def density(
 
 
 @wp.kernel
-def div_position(
-    offset: int,
-    x: wp.array(dtype=wp.vec3),
-    volume: wp.array(dtype=float),
-    pr: Pairs,
-    out: wp.array(dtype=float),
-):
+def div_position(offset: int, star: Fields, volume: wp.array(dtype=float), pr: Pairs, out: wp.array(dtype=float)):
     """div r = -sum_j V_j r_ij . grad_i W_ij (= dimension inside the liquid); V from
     :func:`particle_volume`."""
     i = wp.tid() + offset
     sph = pr.sph
-    xi = x[i]
+    xi = star.x[i]
     s = float(0.0)
     for k in range(pr.count[i]):
         j = pr.index[i, k]
-        rij = xi - x[j]
+        rij = xi - star.x[j]
         r2 = wp.dot(rij, rij)
         s -= volume[j] * r2 * kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
     out[i] = s

@@ -13,7 +13,7 @@ columns 0-2 pressure force, 3-5 viscous force, 6-8 pressure moment,
 
 import warp as wp
 
-from .types import Pairs
+from .types import Fields, Pairs
 from .sph import kernel_grad, viscous_coefficient
 
 LOAD_COLUMNS = 16
@@ -27,20 +27,11 @@ def put3(out: wp.array2d(dtype=wp.float64), i: int, c: int, a: wp.vec3):
 
 
 @wp.kernel
-def wall_loads(
-    offset: int,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    rho: wp.array(dtype=float),
-    x_star: wp.array(dtype=wp.vec3),
-    rho_star: wp.array(dtype=float),
-    p: wp.array(dtype=float),
-    x_new: wp.array(dtype=wp.vec3),
-    pr: Pairs,
-    nu: float,
-    ref: wp.vec3,
-    out: wp.array2d(dtype=wp.float64),
-):
+def wall_loads(offset: int, s: Fields, star: Fields, p: wp.array(dtype=float), x_new: wp.array(dtype=wp.vec3),
+               pr: Pairs, nu: float, ref: wp.vec3, out: wp.array2d(dtype=wp.float64)):
+    """The load rows (module docstring): ``s`` the start-of-step fields, ``star`` the predicted
+    ones (x*, rho*), ``p`` the step's pressure, ``x_new`` the new positions, ``ref`` the moments'
+    reference point [m]."""
     i = wp.tid() + offset
     sph = pr.sph
     zero = wp.vec3(0.0, 0.0, 0.0)
@@ -52,7 +43,7 @@ def wall_loads(
         put3(out, i, 12, x_new[i] * sph.mass)
         out[i, 15] = wp.float64(sph.mass)
         return
-    xi = x[i]
+    xi = s.x[i]
     pi_term = p[i] / (sph.rho_ref * sph.rho_ref)
     fp = wp.vec3(0.0, 0.0, 0.0)
     fv = wp.vec3(0.0, 0.0, 0.0)
@@ -60,18 +51,18 @@ def wall_loads(
         j = pr.index[i, k]
         if j < pr.n_fluid:
             # pressure pair at the predicted positions (walls do not move)
-            rho_j = rho_star[j]
-            rij = xi - x_star[j]
+            rho_j = star.rho[j]
+            rij = xi - star.x[j]
             gw = kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
             fp -= sph.mass * sph.mass * (pi_term + p[j] / (rho_j * rho_j)) * gw
             if nu > 0.0:
                 # viscous pair at the start-of-step positions, wall velocity 0
-                r0 = xi - x[j]
+                r0 = xi - s.x[j]
                 r2 = wp.dot(r0, r0)
-                s = rho[j] + sph.rho_ref
-                coef = viscous_coefficient(r2, s, sph.mass, nu, sph.inv_h, sph.alpha, sph.kind, sph.eta2)
+                rho_sum = s.rho[j] + sph.rho_ref
+                coef = viscous_coefficient(r2, rho_sum, sph.mass, nu, sph.inv_h, sph.alpha, sph.kind, sph.eta2)
                 # force on the fluid particle j is mass * coef * (v_j - 0); the wall gets minus that
-                fv -= sph.mass * coef * v[j]
+                fv -= sph.mass * coef * s.v[j]
     arm = xi - ref
     put3(out, i, 0, fp)
     put3(out, i, 3, fv)

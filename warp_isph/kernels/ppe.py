@@ -4,31 +4,15 @@
 import warp as wp
 
 from .sph import beyond_support, laplacian_weight, pair_density
-from .types import FrameMotion, Pairs, PPEMatrix, ROW_OUT, ROW_UNKNOWN, body_force
+from .types import Fields, FrameMotion, PPEMatrix, Pairs, ROW_OUT, ROW_UNKNOWN, body_force
 
 
 @wp.kernel
-def assemble_ppe(
-    offset: int,
-    x: wp.array(dtype=wp.vec3),
-    rho: wp.array(dtype=float),
-    pr: Pairs,
-    dirichlet: wp.array(dtype=wp.int32),
-    p_dir: wp.array(dtype=float),
-    p_prev: wp.array(dtype=float),
-    rho_rest: wp.array(dtype=float),
-    div_v: wp.array(dtype=float),
-    w_div: float,
-    w_rho: float,
-    dt_rho: float,
-    rho_near_surface: float,
-    dt: wp.array(dtype=float),
-    wall_neumann: int,
-    frame: wp.array(dtype=FrameMotion),
-    mat: PPEMatrix,
-    rhs: wp.array(dtype=wp.float64),
-    x0: wp.array(dtype=wp.float64),
-):
+def assemble_ppe(offset: int, star: Fields, pr: Pairs, dirichlet: wp.array(dtype=wp.int32),
+                 p_dir: wp.array(dtype=float), p_prev: wp.array(dtype=float), rho_rest: wp.array(dtype=float),
+                 div_v: wp.array(dtype=float), w_div: float, w_rho: float, dt_rho: float, rho_near_surface: float,
+                 dt: wp.array(dtype=float), wall_neumann: int, frame: wp.array(dtype=FrameMotion), mat: PPEMatrix,
+                 rhs: wp.array(dtype=wp.float64), x0: wp.array(dtype=wp.float64)):
     """Rows of M p = b, M = -(Laplacian (19)), symmetric positive definite.
 
     Stored compact in ``mat``: row i has ``mat.count[i]`` off-diagonal entries
@@ -77,8 +61,8 @@ def assemble_ppe(
         x0[i] = wp.float64(p_dir[i])
         mat.count[i] = 0
         return
-    xi = x[i]
-    rho_i = pair_density(i, pr.n_fluid, rho, sph.rho_ref)
+    xi = star.x[i]
+    rho_i = pair_density(i, pr.n_fluid, star.rho, sph.rho_ref)
     # the diagonal sums the very float64 values stored off the diagonal, so that a row of a
     # completely filled tank sums to zero in float64 and the singular matrix stays positive
     # semi-definite (a float32 sum left the rows off by ~1e-7 relative: an eigenvalue of
@@ -96,16 +80,16 @@ def assemble_ppe(
             continue
         if neumann and j >= pr.n_fluid:
             continue
-        rij = xi - x[j]
+        rij = xi - star.x[j]
         if beyond_support(rij, sph.inv_h):
             continue
-        rho_j = pair_density(j, pr.n_fluid, rho, sph.rho_ref)
+        rho_j = pair_density(j, pr.n_fluid, star.rho, sph.rho_ref)
         w = laplacian_weight(rij, rho_i, rho_j, sph.mass, sph.inv_h, sph.alpha, sph.kind, sph.eta2)
         if w == 0.0:
             continue
         d += wp.float64(w)
         if neumann:
-            bn += w * wp.dot(body_force(frame[0], 0.5 * (xi + x[j]), wp.vec3(0.0, 0.0, 0.0)), rij)
+            bn += w * wp.dot(body_force(frame[0], 0.5 * (xi + star.x[j]), wp.vec3(0.0, 0.0, 0.0)), rij)
         if dj != ROW_UNKNOWN:
             bd += w * p_dir[j]
             if j < pr.n_fluid and w > 0.0:
@@ -117,7 +101,7 @@ def assemble_ppe(
     mat.count[i] = m
     mat.diag[i] = d
     h = dt[0]
-    drho = rho[i] - rho_rest[i]
+    drho = star.rho[i] - rho_rest[i]
     if near < 1.0:
         drho = wp.max(drho, 0.0)
     src = -w_div * div_v[i] / h + w_rho * drho / (sph.rho_ref * dt_rho * dt_rho)

@@ -4,27 +4,13 @@
 import warp as wp
 
 from .sph import beyond_support, kernel_grad, pair_density, viscous_coefficient
-from .types import FrameMotion, Pairs, body_force
+from .types import Fields, FrameMotion, Pairs, TankBox, body_force
 
 
 @wp.kernel
-def predict(
-    offset: int,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    rho: wp.array(dtype=float),
-    pr: Pairs,
-    nu: float,
-    frame: wp.array(dtype=FrameMotion),
-    dt: wp.array(dtype=float),
-    plane_normal: wp.vec3,
-    theta: float,
-    side_damping: float,
-    wall_ustar: float,
-    x_star: wp.array(dtype=wp.vec3),
-    v_star: wp.array(dtype=wp.vec3),
-    acc_visc: wp.array(dtype=wp.vec3),
-):
+def predict(offset: int, s: Fields, pr: Pairs, nu: float, frame: wp.array(dtype=FrameMotion), dt: wp.array(dtype=float),
+            plane_normal: wp.vec3, theta: float, side_damping: float, wall_ustar: float,
+            x_star: wp.array(dtype=wp.vec3), v_star: wp.array(dtype=wp.vec3), acc_visc: wp.array(dtype=wp.vec3)):
     """Eqs. (3)-(5): u* = u + (f + nu lap u) dt, r* = r + u* dt, viscous term (24).
 
     Wall particles stay put; their predicted velocity is ``wall_ustar`` f dt
@@ -47,29 +33,29 @@ def predict(
     i = wp.tid() + offset
     sph = pr.sph
     if i >= pr.n_fluid:
-        x_star[i] = x[i]
-        fw = body_force(frame[0], x[i], wp.vec3(0.0, 0.0, 0.0))
+        x_star[i] = s.x[i]
+        fw = body_force(frame[0], s.x[i], wp.vec3(0.0, 0.0, 0.0))
         fw = fw - wp.dot(fw, plane_normal) * plane_normal
         v_star[i] = wall_ustar * fw * dt[0]
         return
-    xi = x[i]
-    vi = v[i]
-    rho_i = rho[i]
+    xi = s.x[i]
+    vi = s.v[i]
+    rho_i = s.rho[i]
     a = wp.vec3(0.0, 0.0, 0.0)
     if nu > 0.0:
         for k in range(pr.count[i]):
             j = pr.index[i, k]
-            rij = xi - x[j]
+            rij = xi - s.x[j]
             if beyond_support(rij, sph.inv_h):
                 continue
             r2 = wp.dot(rij, rij)
-            rho_j = pair_density(j, pr.n_fluid, rho, sph.rho_ref)
-            s = rho_i + rho_j
+            rho_j = pair_density(j, pr.n_fluid, s.rho, sph.rho_ref)
+            rho_sum = rho_i + rho_j
             # eq. (24) with mu = rho nu; walls are no-slip (velocity 0 in the tank frame)
             vj = wp.vec3(0.0, 0.0, 0.0)
             if j < pr.n_fluid:
-                vj = v[j]
-            a += viscous_coefficient(r2, s, sph.mass, nu, sph.inv_h, sph.alpha, sph.kind, sph.eta2) * (vi - vj)
+                vj = s.v[j]
+            a += viscous_coefficient(r2, rho_sum, sph.mass, nu, sph.inv_h, sph.alpha, sph.kind, sph.eta2) * (vi - vj)
     acc_visc[i] = a
     # side_damping: the 2D section's front and back walls, a linear drag on the velocity
     # relative to the tank (SolverConfig.side_wall_damping; 0 in 3D and by default)
@@ -91,27 +77,9 @@ def pressure_term(p: wp.array(dtype=wp.float64), rho: wp.array(dtype=float), n_f
 
 
 @wp.kernel
-def correct(
-    offset: int,
-    slot: int,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    x_star: wp.array(dtype=wp.vec3),
-    v_star: wp.array(dtype=wp.vec3),
-    rho_star: wp.array(dtype=float),
-    p_solve: wp.array(dtype=wp.float64),
-    p_term: wp.array(dtype=float),
-    pr: Pairs,
-    dt: wp.array(dtype=float),
-    box_lo: wp.vec3,
-    box_hi: wp.vec3,
-    box_axes: wp.vec3,
-    x_out: wp.array(dtype=wp.vec3),
-    v_out: wp.array(dtype=wp.vec3),
-    rho_out: wp.array(dtype=float),
-    p_out: wp.array(dtype=float),
-    wall_hits: wp.array(dtype=wp.int32),
-):
+def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(dtype=wp.float64),
+            p_term: wp.array(dtype=float), pr: Pairs, dt: wp.array(dtype=float), box: TankBox, out: Fields,
+            p_out: wp.array(dtype=float), wall_hits: wp.array(dtype=wp.int32)):
     """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions;
     the position update (8) is trapezoidal, r_n+1 = r_n + (u_n + u_n+1) dt / 2.
     ``p_term``: p / rho^2 of every particle (:func:`pressure_term`)."""
@@ -119,36 +87,36 @@ def correct(
     sph = pr.sph
     p_i = float(p_solve[i])
     p_out[i] = p_i
-    rho_out[i] = rho_star[i]
+    out.rho[i] = star.rho[i]
     if i >= pr.n_fluid:
-        x_out[i] = x[i]
-        v_out[i] = wp.vec3(0.0, 0.0, 0.0)
+        out.x[i] = s.x[i]
+        out.v[i] = wp.vec3(0.0, 0.0, 0.0)
         return
-    xi = x_star[i]
+    xi = star.x[i]
     pi_term = p_term[i]
     a = wp.vec3(0.0, 0.0, 0.0)
     for k in range(pr.count[i]):
         j = pr.index[i, k]
-        rij = xi - x_star[j]
+        rij = xi - star.x[j]
         a -= sph.mass * (pi_term + p_term[j]) * kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
-    vn = v_star[i] + a * dt[0]
-    xn = x[i] + 0.5 * (v[i] + vn) * dt[0]
+    vn = star.v[i] + a * dt[0]
+    xn = s.x[i] + 0.5 * (s.v[i] + vn) * dt[0]
     # Safeguard: a particle that crossed a wall surface of the (box) tank is put back on
     # the liquid side and loses its velocity into the wall. Counted in wall_hits.
     hit = int(0)
     for c in range(3):
-        if box_axes[c] > 0.0:
-            if xn[c] < box_lo[c]:
-                xn[c] = box_lo[c]
+        if box.axes[c] > 0.0:
+            if xn[c] < box.lo[c]:
+                xn[c] = box.lo[c]
                 if vn[c] < 0.0:
                     vn[c] = 0.0
                 hit = 1
-            elif xn[c] > box_hi[c]:
-                xn[c] = box_hi[c]
+            elif xn[c] > box.hi[c]:
+                xn[c] = box.hi[c]
                 if vn[c] > 0.0:
                     vn[c] = 0.0
                 hit = 1
     if hit != 0:
         wp.atomic_add(wall_hits, slot, 1)
-    v_out[i] = vn
-    x_out[i] = xn
+    out.v[i] = vn
+    out.x[i] = xn

@@ -19,37 +19,23 @@ outwards. A shift is at most ``max_shift`` and never leaves the tank box.
 import warp as wp
 
 from .sph import beyond_support, kernel_w_grad_factor
-from .types import Pairs, ROW_UNKNOWN
+from .types import Fields, Pairs, TankBox, ROW_UNKNOWN
 
 
 @wp.kernel
-def shift_compute(
-    offset: int,
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    volume: wp.array(dtype=float),
-    pr: Pairs,
-    dirichlet: wp.array(dtype=wp.int32),
-    w_dx: float,
-    coef: float,
-    max_shift: float,
-    plane_normal: wp.vec3,
-    box_lo: wp.vec3,
-    box_hi: wp.vec3,
-    box_axes: wp.vec3,
-    dr_out: wp.array(dtype=wp.vec3),
-    v_out: wp.array(dtype=wp.vec3),
-):
+def shift_compute(offset: int, s: Fields, volume: wp.array(dtype=float), pr: Pairs, dirichlet: wp.array(dtype=wp.int32),
+                  w_dx: float, coef: float, max_shift: float, plane_normal: wp.vec3, box: TankBox,
+                  dr_out: wp.array(dtype=wp.vec3), v_out: wp.array(dtype=wp.vec3)):
     """coef = A h dt [m s]; w_dx = W(dx); volume: V_j = m / rho_j (m / rho_ref for walls);
     writes the shift and the carried velocity."""
     i = wp.tid() + offset
     sph = pr.sph
-    vi = v[i]
+    vi = s.v[i]
     dr_out[i] = wp.vec3(0.0, 0.0, 0.0)
     v_out[i] = vi
     if i >= pr.n_fluid:
         return
-    xi = x[i]
+    xi = s.x[i]
     gc = wp.vec3(0.0, 0.0, 0.0)
     gn = wp.vec3(0.0, 0.0, 0.0)
     # the velocity gradient sum_j V_j (u_j - u_i) (x) grad W_ij by rows (three vectors: cheaper
@@ -63,13 +49,13 @@ def shift_compute(
         j = pr.index[i, k]
         if j < pr.n_fluid and dirichlet[j] != ROW_UNKNOWN:
             near = True
-        rij = xi - x[j]
+        rij = xi - s.x[j]
         if beyond_support(rij, sph.inv_h):
             continue
         w, f = kernel_w_grad_factor(wp.dot(rij, rij), sph.inv_h, sph.alpha, sph.kind)
         gv = rij * (volume[j] * f)      # V_j grad W_ij
         if j < pr.n_fluid:
-            du = v[j] - vi
+            du = s.v[j] - vi
             gu0 += du[0] * gv
             gu1 += du[1] * gv
             gu2 += du[2] * gv
@@ -90,8 +76,8 @@ def shift_compute(
         dr = dr * (max_shift / ld)
     xn = xi + dr
     for c in range(3):
-        if box_axes[c] > 0.0:
-            if xn[c] < box_lo[c] or xn[c] > box_hi[c]:
+        if box.axes[c] > 0.0:
+            if xn[c] < box.lo[c] or xn[c] > box.hi[c]:
                 dr[c] = 0.0
     dr_out[i] = dr
     v_out[i] = vi + wp.vec3(wp.dot(gu0, dr), wp.dot(gu1, dr), wp.dot(gu2, dr))

@@ -4,23 +4,14 @@
 import warp as wp
 
 from .sph import kernel_grad
-from .types import FrameMotion, Pairs, ROW_NEAR_SURFACE, ROW_OUT, ROW_SURFACE, ROW_UNKNOWN, body_force
+from .types import Fields, FrameMotion, Pairs, ROW_NEAR_SURFACE, ROW_OUT, ROW_SURFACE, ROW_UNKNOWN, body_force
 
 
 @wp.kernel
-def classify(
-    ratio: wp.array(dtype=float),
-    surface_measure: wp.array(dtype=float),
-    fluid_neighbours: wp.array(dtype=wp.int32),
-    pr: Pairs,
-    threshold: float,
-    density_threshold: float,
-    via_walls: int,
-    liquid: wp.array(dtype=float),
-    liquid_threshold: float,
-    min_fluid_neighbours: int,
-    dirichlet: wp.array(dtype=wp.int32),
-):
+def classify(ratio: wp.array(dtype=float), surface_measure: wp.array(dtype=float),
+             fluid_neighbours: wp.array(dtype=wp.int32), pr: Pairs, threshold: float, density_threshold: float,
+             via_walls: int, liquid: wp.array(dtype=float), liquid_threshold: float, min_fluid_neighbours: int,
+             dirichlet: wp.array(dtype=wp.int32)):
     """Dirichlet (p = 0) rows: free-surface fluid and dry wall particles.
 
     Fluid: ``surface_measure[i] < threshold`` (rho*/rho_rest, or div r / dim),
@@ -63,12 +54,8 @@ def classify(
 
 
 @wp.kernel
-def classify_near_surface(
-    ratio: wp.array(dtype=float),
-    pr: Pairs,
-    threshold: float,
-    dirichlet: wp.array(dtype=wp.int32),
-):
+def classify_near_surface(ratio: wp.array(dtype=float), pr: Pairs, threshold: float,
+                          dirichlet: wp.array(dtype=wp.int32)):
     """Second free-surface layer: fluid with rho*/rho_rest < threshold next to a
     free-surface particle. Its support is still cut by the surface, so its PPE
     row would miss the pressure beyond it; it gets a Dirichlet value too (2)."""
@@ -83,18 +70,9 @@ def classify_near_surface(
 
 
 @wp.kernel
-def surface_pressure(
-    x: wp.array(dtype=wp.vec3),
-    v: wp.array(dtype=wp.vec3),
-    dirichlet: wp.array(dtype=wp.int32),
-    pr: Pairs,
-    spacing: float,
-    r_top: float,
-    r_second: float,
-    frame: wp.array(dtype=FrameMotion),
-    liquid: wp.array(dtype=float),
-    p_dir: wp.array(dtype=float),
-):
+def surface_pressure(star: Fields, dirichlet: wp.array(dtype=wp.int32), pr: Pairs, spacing: float, r_top: float,
+                     r_second: float, frame: wp.array(dtype=FrameMotion), liquid: wp.array(dtype=float),
+                     p_dir: wp.array(dtype=float)):
     """Dirichlet value of a free-surface particle: p = 0 on the surface itself.
 
     The free surface lies half a spacing outside the top particle layer (where
@@ -118,16 +96,16 @@ def surface_pressure(
         p_dir[i] = 0.0
         return
     depth = spacing * wp.clamp(0.5 + (liquid[i] - r_top) / (r_second - r_top), 0.0, 2.0)
-    xi = x[i]
+    xi = star.x[i]
     c = wp.vec3(0.0, 0.0, 0.0)
     for k in range(pr.count[i]):
         j = pr.index[i, k]
-        c += kernel_grad(xi - x[j], sph.inv_h, sph.alpha, sph.kind)
+        c += kernel_grad(xi - star.x[j], sph.inv_h, sph.alpha, sph.kind)
     c = c * (sph.mass / sph.rho_ref)
     lc = wp.length(c)
     val = float(0.0)
     if lc > 1.0e-6 * sph.inv_h:
         n = -c / lc
-        f = body_force(frame[0], xi, v[i])
+        f = body_force(frame[0], xi, star.v[i])
         val = sph.rho_ref * depth * wp.max(0.0, -wp.dot(f, n))
     p_dir[i] = val

@@ -40,6 +40,33 @@ def sph_constants(mass: float, rho_ref: float, inv_h: float, alpha: float, kind:
 
 
 @wp.struct
+class Fields:
+    """The per-particle fields of one time level, (n,) each, tank frame: positions ``x`` [m],
+    velocities ``v`` [m/s], densities ``rho`` [kg/m^3] (a state's, or the predicted x*, u*, rho*)."""
+
+    x: wp.array(dtype=wp.vec3)
+    v: wp.array(dtype=wp.vec3)
+    rho: wp.array(dtype=float)
+
+
+def fields(x: wp.array, v: wp.array, rho: wp.array) -> Fields:
+    """A :class:`Fields` over these arrays (host side)."""
+    f = Fields()
+    f.x, f.v, f.rho = x, v, rho
+    return f
+
+
+@wp.struct
+class TankBox:
+    """The liquid's box in the tank frame [m], from ``lo`` to ``hi``; ``axes`` 1 where the box bounds
+    that axis (0 along a 2D section's normal)."""
+
+    lo: wp.vec3
+    hi: wp.vec3
+    axes: wp.vec3
+
+
+@wp.struct
 class Pairs:
     """What every pair pass reads besides the fields: the neighbour lists (``count`` (n,),
     ``index`` (n, width) int32, built at the start-of-step positions with a skin), the
