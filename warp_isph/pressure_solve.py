@@ -86,8 +86,6 @@ class JacobiPCG:
         self.preconditioner = preconditioner
         self._check_preconditioner()
         self._csr = None
-        if path == "native" and capacity > 0:
-            self._csr_scratch(capacity)
         f64 = wp.float64
         self.x = wp.zeros(n, dtype=f64, device=device)
         self.b = wp.zeros(n, dtype=f64, device=device)
@@ -99,6 +97,8 @@ class JacobiPCG:
         self.vectors = K.CGVectors()
         v = self.vectors
         v.x, v.b, v.r, v.z, v.p, v.q = self.x, self.b, self.r, self.z, self.p, self.q
+        if path == "native" and capacity > 0:
+            self._csr_scratch(capacity)
         self.sc = wp.zeros(8, dtype=f64, device=device)
         self.flags = wp.zeros(8, dtype=wp.int32, device=device)
         self.reduce = Reducer(3, nchunks, device)
@@ -170,8 +170,10 @@ class JacobiPCG:
             c.mid = wp.zeros(self.n, dtype=wp.int32, device=dev)
             c.ccol = wp.zeros(capacity, dtype=wp.int32, device=dev)
             c.cval = wp.zeros(capacity, dtype=wp.float32, device=dev)
-            c.dh, c.sv, c.di = (wp.zeros(self.n, dtype=wp.float64, device=dev) for _ in range(3))
             self._csr = c
+            v = self.vectors
+            if v.dh is None:
+                v.dh, v.di, v.sv = (wp.zeros(self.n, dtype=wp.float64, device=dev) for _ in range(3))
 
     # -- statistics (host reads) --------------------------------------------
     def stats(self) -> dict[str, float]:

@@ -43,7 +43,9 @@ SOLVES = wp.constant(7)
 @wp.struct
 class CGVectors:
     """The solve's float64 vectors (n,): solution ``x``, right-hand side ``b``, residual ``r``,
-    preconditioned residual ``z``, direction ``p`` and product ``q`` = A p."""
+    preconditioned residual ``z``, direction ``p`` and product ``q`` = A p; and the symmetric
+    Gauss-Seidel preconditioner's (native path, allocated on its first solve): ``dh`` = D^1/2,
+    ``di`` = 1/D, ``sv`` = D^-1/2 r~ (:mod:`warp_isph.kernels.cg_cpu`)."""
 
     x: wp.array(dtype=wp.float64)
     b: wp.array(dtype=wp.float64)
@@ -51,6 +53,9 @@ class CGVectors:
     z: wp.array(dtype=wp.float64)
     p: wp.array(dtype=wp.float64)
     q: wp.array(dtype=wp.float64)
+    dh: wp.array(dtype=wp.float64)
+    di: wp.array(dtype=wp.float64)
+    sv: wp.array(dtype=wp.float64)
 
 
 @wp.func

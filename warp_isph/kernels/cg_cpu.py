@@ -61,9 +61,9 @@ int* RP = csr.ptr.data;
 int* MID = csr.mid.data;
 int* CC = csr.ccol.data;
 float* CV = csr.cval.data;
-double* DH = csr.dh.data;
-double* SV = csr.sv.data;
-double* DI = csr.di.data;
+double* DH = v.dh.data;
+double* SV = v.sv.data;
+double* DI = v.di.data;
 const bool sgs = precond == 1;
 
 // r0 = b - A x0, packing the rows (SGS: the j < i entries first, then j > i)
@@ -113,6 +113,13 @@ auto stop = [&]() -> bool {
     return false;
 };
 double rz = 0.0;
+// the next direction p = y + beta p, beta = (r.z)_new / (r.z)_old, y the preconditioned residual
+auto next_direction = [&](double rz_new, const double* Y) {
+    double beta = 0.0;
+    if (rz != 0.0) beta = rz_new / rz;
+    rz = rz_new;
+    for (int i = 0; i < nn; ++i) P[i] = Y[i] + beta * P[i];
+};
 if (!sgs) {
     // Jacobi: z = D^-1 r
     for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; rz += R[i] * Z[i]; }
@@ -140,10 +147,7 @@ if (!sgs) {
         if (!done) {
             double rz_new = 0.0;
             for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; rz_new += R[i] * Z[i]; }
-            double beta = 0.0;
-            if (rz != 0.0) beta = rz_new / rz;
-            rz = rz_new;
-            for (int i = 0; i < nn; ++i) P[i] = Z[i] + beta * P[i];
+            next_direction(rz_new, Z);
         }
     }
 } else {
@@ -201,12 +205,7 @@ if (!sgs) {
         }
         it += 1;
         done = stop();
-        if (!done) {
-            double beta = 0.0;
-            if (rz != 0.0) beta = rz_new / rz;
-            rz = rz_new;
-            for (int i = 0; i < nn; ++i) P[i] = R[i] + beta * P[i];
-        }
+        if (!done) next_direction(rz_new, R);
     }
     if (it > 0) for (int i = 0; i < nn; ++i) R[i] = Z[i];     // leave the true residual in r
 }
@@ -220,17 +219,13 @@ F[7] += 1;
 
 @wp.struct
 class CSRScratch:
-    """The native path's scratch: the packed rows (``ptr`` (n + 1,), ``mid`` (n,): a row's first
-    j > i entry under SGS, ``ccol``/``cval`` (capacity,)) and SGS's float64 vectors (n,):
-    ``dh`` = D^1/2, ``sv`` = D^-1/2 r~, ``di`` = 1/D."""
+    """The native path's packed rows: ``ptr`` (n + 1,) row starts, ``mid`` (n,) a row's first
+    j > i entry under SGS, ``ccol``/``cval`` (capacity,) columns and values."""
 
     ptr: wp.array(dtype=wp.int32)
     mid: wp.array(dtype=wp.int32)
     ccol: wp.array(dtype=wp.int32)
     cval: wp.array(dtype=wp.float32)
-    dh: wp.array(dtype=wp.float64)
-    sv: wp.array(dtype=wp.float64)
-    di: wp.array(dtype=wp.float64)
 
 
 @wp.func_native(_SNIPPET)
