@@ -1,7 +1,7 @@
 """USD export of warp_isph runs: a sloshing animation that any USD viewer opens.
 
 Needs ``usd-core`` (``pip install warp-isph[usd]``; without ``pxr``: :class:`UsdUnavailableError`).
-:class:`UsdWriter` is a :class:`warp_isph.frames.FrameWriter` (``open``, ``write`` per frame,
+:class:`UsdWriter` is a :class:`warp_isph.output_frames.FrameWriter` (``open``, ``write`` per frame,
 ``close``, idempotent) that saves every frame as it is written. The stage's layout is in
 ``docs/USD.md``; the parts: :mod:`.usd_scene` (static prims, colours, metadata),
 :mod:`.usd_clips` (value-clip layers), :mod:`.usd_surface` (the free-surface mesh) and
@@ -27,7 +27,7 @@ from .usd_scene import (ARROW_PRIM, CLIP_ROOT, DEFAULT_CHUNK_FRAMES, DEFAULT_FIL
                         _pxr, _quat_from_matrix, _tank_surface)
 
 if TYPE_CHECKING:
-    from warp_isph.frames import Frame, RunInfo
+    from warp_isph.output_frames import Frame, RunInfo
 
 log = logging.getLogger(__name__)
 

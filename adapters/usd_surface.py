@@ -38,14 +38,14 @@ class SurfaceExtractor:
     """Iso-surfaces of the liquid colour of one run's frames (the grid fixed by the tank).
 
     Args:
-        info: the run's :class:`~warp_isph.frames.RunInfo` (tank size, plane, spacing, walls).
+        info: the run's :class:`~warp_isph.output_frames.RunInfo` (tank size, plane, spacing, walls).
         device: the Warp device of the sampling and of the marching cubes.
     """
 
     def __init__(self, info, device=None) -> None:
         import warp as wp
 
-        from warp_isph.sph import kernel_alpha, kernel_id
+        from warp_isph.smoothing import kernel_alpha, kernel_id
 
         self.wp, self.device = wp, wp.get_device(device)
         self.dim, self.dx = int(info.dim), float(info.spacing)

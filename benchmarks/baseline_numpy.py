@@ -48,7 +48,7 @@ from scipy.spatial import cKDTree
 from warp_isph.config import NEIGHBOUR_SKIN, density_weight, relaxation_step, scheme
 from warp_isph.kernels.step import WALL_CONTACT_Q
 from warp_isph.free_surface import DIVERGENCE_SURFACE_THRESHOLD
-from warp_isph.sph import lattice_neighbours
+from warp_isph.smoothing import lattice_neighbours
 from warp_isph.timestep import stable_step
 
 PHASES = ("neighbours", "predictor", "density", "ppe_assembly", "cg", "correction", "loads", "shifting")

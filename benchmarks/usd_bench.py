@@ -34,7 +34,7 @@ from common import RESULTS, processor, write_json  # benchmarks/common.py, besid
 
 
 def _info(n: int, frames: int, interval: float = 0.005):
-    from warp_isph.frames import RunInfo
+    from warp_isph.output_frames import RunInfo
     rng = np.random.default_rng(0)
     walls = np.zeros((max(1, n // 10), 3))
     walls[:, 0] = rng.uniform(-0.55, 0.55, len(walls))
@@ -61,7 +61,7 @@ class _Frames:
         self.fs = (self.x[:, 2] > 0.48).astype(np.int32)
 
     def frame(self, k: int, interval: float):
-        from warp_isph.frames import Frame
+        from warp_isph.output_frames import Frame
         s = 1e-4 * np.sin(0.1 * k)
         x = self.x.copy()
         x[:, 0] += s * np.cos(7.0 * self.x[:, 2])
@@ -133,7 +133,7 @@ def _memory_child(mode: str, n: int, frames: int, out_dir: str) -> dict:
 
     from pxr import Usd, UsdGeom  # the libraries and their schema registry are not the writer's memory
 
-    import warp_isph.frames  # noqa: F401
+    import warp_isph.output_frames  # noqa: F401
     from warp_isph.adapters.usd import UsdWriter  # noqa: F401
     warm = Usd.Stage.CreateInMemory()
     UsdGeom.Points.Define(warm, "/P")

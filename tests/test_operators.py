@@ -47,7 +47,7 @@ from warp_isph.kernels import neighbours as KN  # noqa: E402
 from warp_isph.kernels.sph import kernel_grad, kernel_w, kernel_w_grad_factor  # noqa: E402
 from warp_isph.kernels.types import fields, pairs, sph_constants  # noqa: E402
 from warp_isph.operators import SPHOperators  # noqa: E402
-from warp_isph.sph import kernel_alpha, kernel_id, kernel_values  # noqa: E402
+from warp_isph.smoothing import kernel_alpha, kernel_id, kernel_values  # noqa: E402
 
 log = logging.getLogger(__name__)
 DEVICE = "cpu"

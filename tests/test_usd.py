@@ -17,7 +17,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom  # noqa: E402
 from warp_isph.adapters.usd import (  # noqa: E402
     FLUID_PRIM, TANK_PRIM, TEXT_CHUNK_FRAMES, UsdWriter, check_stage, flatten_stage, render_frame_png,
     validation_errors)
-from warp_isph.frames import Frame, RunInfo  # noqa: E402
+from warp_isph.output_frames import Frame, RunInfo  # noqa: E402
 
 INTERVAL = 0.01
 

@@ -9,7 +9,7 @@ pytest.importorskip("pxr")
 
 from warp_isph import ModelBuilder, Tank  # noqa: E402
 from warp_isph.adapters.usd_surface import SurfaceExtractor, elevation_colours  # noqa: E402
-from warp_isph.frames import RunInfo  # noqa: E402
+from warp_isph.output_frames import RunInfo  # noqa: E402
 
 DX = 0.004
 

@@ -36,7 +36,7 @@ wp.config.log_level = getattr(wp, "LOG_WARNING", 30)  # Warp >= 1.19
 
 from common import write_result  # noqa: E402
 from warp_isph.operators import SPHOperators  # noqa: E402
-from warp_isph.sph import kernel_alpha  # noqa: E402
+from warp_isph.smoothing import kernel_alpha  # noqa: E402
 
 L = 0.1  # box side [m]
 RHO0 = 1000.0  # [kg/m^3]

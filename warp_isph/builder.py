@@ -12,7 +12,7 @@ import warp as wp
 from .config import scheme as _scheme
 from .errors import CaseError
 from .model import Model, Tank
-from .sph import KERNELS, lattice_kernel_sum
+from .smoothing import KERNELS, lattice_kernel_sum
 from .walls import wall_particles, wall_rest_density
 
 log = logging.getLogger(__name__)

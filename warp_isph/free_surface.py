@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .config import Scheme
-from .sph import lattice_neighbours
+from .smoothing import lattice_neighbours
 
 # free-surface criterion "divergence": div r below this times the dimension (Lee et al. 2008)
 DIVERGENCE_SURFACE_THRESHOLD = 0.75

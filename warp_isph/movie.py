@@ -1,4 +1,4 @@
-"""``animation.mp4`` (or ``.gif``): a movie of a run beside its report (a :class:`~warp_isph.frames.FrameWriter`).
+"""``animation.mp4`` (or ``.gif``): a movie of a run beside its report (a :class:`~warp_isph.output_frames.FrameWriter`).
 
 The liquid's particles in earth axes (the tank moving with its motion), coloured by pressure
 on a fixed scale from 0 to rho g H (H the tank height; the colour bar says so), the tank's wall
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .frames import Frame, RunInfo
+from .output_frames import Frame, RunInfo
 
 log = logging.getLogger(__name__)
 

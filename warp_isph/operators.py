@@ -26,7 +26,7 @@ import warp as wp
 
 from .kernels import neighbours as KN
 from .kernels import operators as KO
-from .sph import kernel_alpha, kernel_id
+from .smoothing import kernel_alpha, kernel_id
 
 log = logging.getLogger(__name__)
 

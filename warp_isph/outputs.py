@@ -8,12 +8,12 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
-from .frames import Frame, RunInfo
+from .output_frames import Frame, RunInfo
 
 if TYPE_CHECKING:
     from .loads import Loads
 
-LOAD_COLUMNS = [
+LOADS_CSV_COLUMNS = [
     "time", "fx", "fy", "fz", "mx", "my", "mz",
     "fx_p", "fy_p", "fz_p", "fx_v", "fy_v", "fz_v",
     "mx_p", "my_p", "mz_p", "mx_v", "my_v", "mz_v",
@@ -78,7 +78,7 @@ class CsvWriter:
             "(z up, about the reference point's earth position)",
             "cog: centre of gravity of the liquid, tank frame [m]",
             "SNAME axes (x forward, y starboard, z down) from z-up tank axes: (x, -y, -z) for forces and moments",
-        ], LOAD_COLUMNS)
+        ], LOADS_CSV_COLUMNS)
         probe_desc = "; ".join(f"{n} [{self.units[n]}]" for n in self.probe_names)
         self._probes = _CsvFile(self.out_dir / "probes.csv", head + [
             "probes: wave probes give the free-surface elevation above the still-water level [m] "

@@ -31,7 +31,7 @@ import warp as wp
 
 from .case import Case
 from .errors import CaseError, OutputError, SimulationError
-from .frames import RunInfo
+from .output_frames import RunInfo
 from .outputs import CsvWriter
 from .run_files import (CHECKPOINT_NAME, AppendCsvFile, RunLock, check_continuable, csv_checksum,  # noqa: F401
                         read_checkpoint, read_summary, write_checkpoint, write_json)
@@ -40,7 +40,7 @@ from .run_control import StopFlag, progress_line
 from .simulation import DT_FLOOR_FACTOR, START_AT_REST_SPEED, Simulation  # noqa: F401 (re-exported)
 
 if TYPE_CHECKING:
-    from .frames import FrameWriter
+    from .output_frames import FrameWriter
 
 log = logging.getLogger(__name__)
 

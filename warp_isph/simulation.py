@@ -18,7 +18,7 @@ import warp as wp
 
 from .config import SolverConfig
 from .errors import CaseError, SimulationError
-from .frames import Frame, RunInfo
+from .output_frames import Frame, RunInfo
 from .kernels import health as _hk
 from .kernels.types import ROW_UNKNOWN
 from .kernels.cg import FAILURES as _CG_FAILURES

@@ -29,12 +29,12 @@ from .memory import check_fits
 from .kernels import neighbours as KN
 from .kernels import shifting as KSH
 from .kernels import step as KS
-from .kernels.loads import LOAD_COLUMNS, wall_loads
+from .kernels.loads import LOAD_ROW_WIDTH, wall_loads
 from .loads import Loads
 from .pressure_solve import JacobiPCG, Reducer
 from .model import Control, Model, State
 from .timestep import check_step, stable_dt, time_scale
-from .sph import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
+from .smoothing import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
 from .threads import RowLauncher, resolve_threads
 from .kernels.counters import FOLD_MAX
 from .kernels.types import PPEMatrix, TankBox, fields, pairs, ppe_matrix, sph_constants
@@ -126,8 +126,8 @@ class SolverISPH:
         self.dt_scale = z(float, 1)
         self.speed_partial = z(float, nchunks)
         self.speed = z(float, 1)
-        self.load_rows = z(wp.float64, (n, LOAD_COLUMNS))
-        self.load_reduce = Reducer(LOAD_COLUMNS, nchunks, dev)
+        self.load_rows = z(wp.float64, (n, LOAD_ROW_WIDTH))
+        self.load_reduce = Reducer(LOAD_ROW_WIDTH, nchunks, dev)
         self.nchunks = nchunks
         if cfg.side_wall_damping > 0.0 and model.dim == 3:
             raise CaseError("side_wall_damping models the front and back walls of a 2D section; a 3D tank "

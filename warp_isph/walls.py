@@ -31,7 +31,7 @@ import math
 import numpy as np
 import warp as wp
 
-from .sph import kernel_alpha, kernel_id
+from .smoothing import kernel_alpha, kernel_id
 
 
 def wall_particles(b) -> np.ndarray:

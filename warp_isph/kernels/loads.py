@@ -16,7 +16,7 @@ import warp as wp
 from .types import Fields, Pairs
 from .sph import kernel_grad, viscous_coefficient
 
-LOAD_COLUMNS = 16
+LOAD_ROW_WIDTH = 16
 
 
 @wp.func

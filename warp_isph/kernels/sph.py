@@ -9,8 +9,8 @@ Kernels (support radius 2h, q = r/h):
   ``W = alpha (1 - q/2)^4 (2q + 1)``, ``alpha = 7/(4 pi h^2), 21/(16 pi h^3)``
   in 2D and 3D.
 
-``alpha`` is computed on the host (:func:`warp_isph.sph.kernel_alpha`) and
-passed to the kernels; the dimension never appears anywhere else.
+``alpha`` is computed on the host (:func:`warp_isph.smoothing.kernel_alpha`)
+and passed to the kernels; the dimension never appears anywhere else.
 """
 
 import warp as wp
