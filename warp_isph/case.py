@@ -385,7 +385,7 @@ class Case:
             if src is not None:
                 src.check_tank(self.tank())
         except CaseError as exc:
-            msg = _motion_message(str(exc))
+            msg = _motion_message(exc)
             key = msg.split(":", 1)[0]
             raise CaseError(f"{chk.where(key)}{msg[len(key):]}") from None
         except (TypeError, ValueError, OSError) as exc:   # a value motion.py did not expect

@@ -300,19 +300,13 @@ _MOTION_ALLOWED = {
 }
 
 
-def _motion_message(msg: str) -> str:
-    """motion.py's messages in the ``KEY: PROBLEM; allowed: ...`` form."""
-    m = re.match(r"^(motion(?:\.\w+)?)( = | must )(.*)$", msg)
-    if m:
-        key, sep, rest = m.groups()
-        msg = f"{key}: {rest}" if sep == " = " else f"{key}: must {rest}"
-    if not re.match(r"^motion(\.\w+)?: ", msg):
-        # a table file's own message starts with its path; anything else is about the table
-        msg = f"motion: {msg}" if msg.startswith("motion") else f"motion.file: {msg}"
+def _motion_message(exc: CaseError) -> str:
+    """A motion fault as ``KEY: PROBLEM; allowed: ...``: its key (``exc.key``, or the message's
+    ``KEY:`` head) and, where the message has none, what that key allows."""
+    msg = str(exc)
+    if exc.key is not None and not msg.startswith(exc.key):
+        msg = f"{exc.key}: {msg}"
     key = msg.split(":", 1)[0]
-    plane = re.search(r"can move in (.*) only", msg)
-    if "; allowed:" not in msg and plane:
-        msg += f"; allowed: {plane.group(1)}"
     if "; allowed:" not in msg and key in _MOTION_ALLOWED:
         msg += f"; allowed: {_MOTION_ALLOWED[key]}"
     return msg

@@ -6,7 +6,13 @@ class WarpISPHError(Exception):
 
 
 class CaseError(WarpISPHError, ValueError):
-    """A case file or an override is invalid (CLI exit code 2)."""
+    """A case file or an override is invalid (CLI exit code 2).
+
+    Messages read ``KEY: problem`` (``KEY`` the case key, e.g. ``motion.period``); ``key``, where
+    set, names the key of a message that starts otherwise (a motion table's faults start with its
+    path)."""
+
+    key: str | None = None
 
 
 class SimulationError(WarpISPHError, RuntimeError):

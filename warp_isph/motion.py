@@ -197,7 +197,7 @@ class MotionSource:
         bad = [d for d in self.active_dofs() if d not in allowed]
         if bad:
             raise CaseError(f"motion: a 2D {tank.plane} tank can move in {', '.join(allowed)} only; "
-                            f"not in {', '.join(bad)}")
+                            f"not in {', '.join(bad)}; allowed: {', '.join(allowed)}")
 
 
 def smooth_ramp(u: float) -> tuple[float, float, float]:
@@ -253,12 +253,12 @@ class SineMotion(MotionSource):
         self.period = _broadcast(period, n, "period")
         self.phase = _broadcast(phase, n, "phase")
         if np.any(self.period <= 0.0) or not np.all(np.isfinite(self.period)):
-            raise CaseError(f"motion.period must be > 0 s (got {self.period.tolist()})")
+            raise CaseError(f"motion.period: must be > 0 s (got {self.period.tolist()})")
         if not np.all(np.isfinite(self.amplitude)) or not np.all(np.isfinite(self.phase)):
-            raise CaseError("motion.amplitude and motion.phase must be finite numbers")
+            raise CaseError("motion: motion.amplitude and motion.phase must be finite numbers")
         self.ramp_periods = float(ramp_periods)
         if not (self.ramp_periods >= 0.0 and math.isfinite(self.ramp_periods)):
-            raise CaseError(f"motion.ramp_periods must be >= 0 (got {ramp_periods})")
+            raise CaseError(f"motion.ramp_periods: must be >= 0 (got {ramp_periods})")
         self.pivot = _pivot(pivot)
 
     def active_dofs(self) -> tuple[str, ...]:
@@ -389,9 +389,9 @@ def _pivot(value) -> np.ndarray:
     try:
         p = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
-        raise CaseError(f"motion.pivot must be [x, y, z] in metres (got {value!r})") from None
+        raise CaseError(f"motion.pivot: must be [x, y, z] in metres (got {value!r})") from None
     if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise CaseError(f"motion.pivot must be [x, y, z] in metres (got {value!r})")
+        raise CaseError(f"motion.pivot: must be [x, y, z] in metres (got {value!r})")
     return p
 
 

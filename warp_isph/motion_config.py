@@ -46,7 +46,7 @@ def motion_from_config(table: dict | None, base_dir: Path, gravity: float) -> Mo
         raise CaseError("motion: expected a table ([motion])")
     kind = table.get("kind", "none")
     if kind not in MOTION_KINDS:
-        raise CaseError(f"motion.kind = {kind!r} is not known; allowed: {', '.join(MOTION_KINDS)}")
+        raise CaseError(f"motion.kind: {kind!r} is not known; allowed: {', '.join(MOTION_KINDS)}")
     allowed = {"none": ("kind",), "sine": SINE_KEYS, "table": TABLE_KEYS}[kind]
     for key in table:
         if key not in allowed:

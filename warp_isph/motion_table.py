@@ -16,6 +16,13 @@ from .motion import MotionSample, MotionSource, _pivot
 log = logging.getLogger("warp_isph.motion")
 
 
+class MotionTableError(CaseError):
+    """A fault of a motion table file (the case key ``motion.file``); the message starts with the
+    file's path or names the table."""
+
+    key = "motion.file"
+
+
 class _CubicSpline:
     """Interpolating cubic spline with not-a-knot ends, for several columns at once.
 
@@ -99,25 +106,25 @@ class TableMotion(MotionSource):
         allowed = allowed_table_columns()
         for name in columns:
             if name not in allowed or name == "time":
-                raise CaseError(f"{source}: unknown column {name!r}; allowed: {', '.join(allowed)}")
+                raise MotionTableError(f"{source}: unknown column {name!r}; allowed: {', '.join(allowed)}")
         if len(t) < 4:
-            raise CaseError(f"{source}: needs at least 4 rows (got {len(t)})")
+            raise MotionTableError(f"{source}: needs at least 4 rows (got {len(t)})")
         if not np.all(np.isfinite(t)):
-            raise CaseError(f"{source}: column 'time' holds NaN or infinite values")
+            raise MotionTableError(f"{source}: column 'time' holds NaN or infinite values")
         if np.any(np.diff(t) <= 0.0):
             k = int(np.argmax(np.diff(t) <= 0.0))
-            raise CaseError(f"{source}: time must increase strictly (row {k + 2}: {t[k + 1]} after {t[k]})")
+            raise MotionTableError(f"{source}: time must increase strictly (row {k + 2}: {t[k + 1]} after {t[k]})")
         data = {}
         for name, vals in columns.items():
             a = np.asarray(vals, dtype=np.float64).reshape(-1)
             if a.shape != t.shape:
-                raise CaseError(f"{source}: column {name!r} has {a.size} values for {t.size} times")
+                raise MotionTableError(f"{source}: column {name!r} has {a.size} values for {t.size} times")
             if not np.all(np.isfinite(a)):
-                raise CaseError(f"{source}: column {name!r} holds NaN or infinite values")
+                raise MotionTableError(f"{source}: column {name!r} holds NaN or infinite values")
             data[name] = a
         for name in data:
             if name.endswith(("_vel", "_acc")) and name[:-4] not in data:
-                raise CaseError(f"{source}: column {name!r} needs the column {name[:-4]!r}")
+                raise MotionTableError(f"{source}: column {name!r} needs the column {name[:-4]!r}")
         self.time = t
         self.columns = data
         self.dofs = tuple(d for d in DOFS if d in data)
@@ -134,30 +141,30 @@ class TableMotion(MotionSource):
         column, a row of another length, a cell that is not a number, and as the constructor."""
         path = Path(path)
         if not path.is_file():
-            raise CaseError(f"motion.file: {path} does not exist")
+            raise MotionTableError(f"motion.file: {path} does not exist")
         with path.open(newline="") as fh:
             rows = [r for r in csv.reader(line for line in fh if not line.lstrip().startswith("#"))
                     if any(c.strip() for c in r)]
         if not rows:
-            raise CaseError(f"{path}: empty motion table")
+            raise MotionTableError(f"{path}: empty motion table")
         header = [c.strip() for c in rows[0]]
         if "time" not in header:
-            raise CaseError(f"{path}: no 'time' column (header: {', '.join(header)})")
+            raise MotionTableError(f"{path}: no 'time' column (header: {', '.join(header)})")
         if len(set(header)) != len(header):
-            raise CaseError(f"{path}: a column appears twice in the header ({', '.join(header)})")
+            raise MotionTableError(f"{path}: a column appears twice in the header ({', '.join(header)})")
         allowed = allowed_table_columns()
         for name in header:
             if name not in allowed:
-                raise CaseError(f"{path}: unknown column {name!r}; allowed: {', '.join(allowed)}")
+                raise MotionTableError(f"{path}: unknown column {name!r}; allowed: {', '.join(allowed)}")
         values = np.full((len(rows) - 1, len(header)), np.nan)
         for r, row in enumerate(rows[1:]):
             if len(row) != len(header):
-                raise CaseError(f"{path}: row {r + 2} has {len(row)} values for {len(header)} columns")
+                raise MotionTableError(f"{path}: row {r + 2} has {len(row)} values for {len(header)} columns")
             for c, cell in enumerate(row):
                 try:
                     values[r, c] = float(cell)
                 except ValueError:
-                    raise CaseError(f"{path}: row {r + 2}, column {header[c]!r}: {cell.strip()!r} "
+                    raise MotionTableError(f"{path}: row {r + 2}, column {header[c]!r}: {cell.strip()!r} "
                                     "is not a number") from None
         cols = {name: values[:, c] for c, name in enumerate(header) if name != "time"}
         return cls(values[:, header.index("time")], cols, pivot=pivot, source=str(path))
