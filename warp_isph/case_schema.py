@@ -86,27 +86,13 @@ class Key:
         return words
 
 
-# ranges of the SolverConfig options (SolverConfig checks them too; here they get uniform messages)
-_SOLVER_RANGES: dict[str, dict] = {
-    "ppe_tolerance": dict(positive=True, below=1.0),
-    "ppe_density_tolerance": dict(low=0.0, below=1.0),
-    "ppe_max_iterations": dict(low=1, high=10_000_000),
-    "cfl": dict(positive=True, high=1.0),
-    "dt_max": dict(positive=True, unit="s"),
-    "max_neighbours": dict(low=0, high=4096),
-    "reductions": dict(low=0, high=65536),
-    "threads": dict(low=0, high=1024),
-    "side_wall_damping": dict(low=0.0, high=100.0, unit="1/s"),
-}
-
-
 def _solver_keys() -> dict[str, Key]:
-    from .config import CHOICES
+    from .config import CHOICES, OPTION_RANGES
 
     out = {}
     for f in dataclasses.fields(SolverConfig):
         default = f.default
-        rng = _SOLVER_RANGES.get(f.name, {})
+        rng = OPTION_RANGES.get(f.name, {})
         if f.name == "scheme":
             out[f.name] = Key("str", "default", choices=tuple(CHOICES[f.name]),
                               doc="the numerical scheme: 'default', or 'seed' (the seed paper's recipe)")

@@ -16,6 +16,34 @@ from dataclasses import dataclass
 from .errors import CaseError
 
 PRECONDITIONERS = ("jacobi", "sgs")
+
+# the allowed ranges of the numeric SolverConfig options (the case file's ``[numerics]`` keys
+# check the same ranges): ``positive`` (> 0), ``low`` (>=), ``high`` (<=), ``below`` (<); ``unit``
+OPTION_RANGES: dict[str, dict] = {
+    "ppe_tolerance": dict(positive=True, below=1.0),
+    "ppe_density_tolerance": dict(low=0.0, below=1.0),
+    "ppe_max_iterations": dict(low=1, high=10_000_000),
+    "cfl": dict(positive=True, high=1.0),
+    "dt_max": dict(positive=True, unit="s"),
+    "max_neighbours": dict(low=0, high=4096),
+    "reductions": dict(low=0, high=65536),
+    "threads": dict(low=0, high=1024),
+    "side_wall_damping": dict(low=0.0, high=100.0, unit="1/s"),
+}
+
+
+def range_problem(value, positive: bool = False, low=None, high=None, below=None, unit: str | None = None) -> str:
+    """What ``value`` breaks of a range of :data:`OPTION_RANGES` ("> 0", "<= 1", ...; "" when it
+    is within it, NaN never is); ``unit`` is not checked."""
+    if positive and not value > 0:
+        return "> 0"
+    if low is not None and not value >= low:
+        return f">= {low}"
+    if high is not None and not value <= high:
+        return f"<= {high}"
+    if below is not None and not value < below:
+        return f"< {below}"
+    return ""
 # weight of the newest step in the running mean of the step that the PPE's density
 # term divides by (an exponential mean over about 1 / 0.2 = 5 steps)
 RELAXATION_STEP_WEIGHT = 0.2
@@ -195,19 +223,12 @@ class SolverConfig:
         if self.ppe_preconditioner not in PRECONDITIONERS:
             raise CaseError(f"ppe_preconditioner = {self.ppe_preconditioner!r} is not known; "
                             f"allowed: {', '.join(PRECONDITIONERS)}")
-        if not self.side_wall_damping >= 0.0:
-            raise CaseError(f"side_wall_damping must be >= 0 (got {self.side_wall_damping})")
-        for name in ("ppe_tolerance", "cfl", "dt_max"):
-            if not getattr(self, name) > 0.0:
-                raise CaseError(f"{name} must be > 0 (got {getattr(self, name)})")
-        if not self.ppe_density_tolerance >= 0.0:
-            raise CaseError(f"ppe_density_tolerance must be >= 0 (got {self.ppe_density_tolerance})")
-        if self.ppe_max_iterations < 1:
-            raise CaseError("ppe_max_iterations must be >= 1")
-        if self.max_neighbours < 0 or self.reductions < 0:
-            raise CaseError("max_neighbours and reductions must be >= 0")
         if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 0:
             raise CaseError(f"threads must be a whole number >= 0 (0 = every CPU; got {self.threads!r})")
+        for name, rng in OPTION_RANGES.items():
+            problem = range_problem(getattr(self, name), **rng)
+            if problem:
+                raise CaseError(f"{name} must be {problem} (got {getattr(self, name)!r})")
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
