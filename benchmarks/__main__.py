@@ -174,25 +174,12 @@ def _rss_mb() -> float:
 
 
 def _warp_bytes(*objs) -> int:
-    """Bytes of the Warp arrays held (one level down) by ``objs`` (deduplicated)."""
-    import warp as wp
+    """Bytes of the Warp arrays held by ``objs`` (:func:`warp_isph.memory.held_bytes`: their
+    attributes, the warp_isph objects and Warp structs they hold; each array once)."""
+    from warp_isph.memory import held_bytes
 
-    seen, total = set(), 0
-    stack = list(objs)
-    visited = set()
-    while stack:
-        o = stack.pop()
-        if id(o) in visited or o is None:
-            continue
-        visited.add(id(o))
-        for v in vars(o).values() if hasattr(o, "__dict__") else ():
-            if isinstance(v, wp.array):
-                if v.ptr is not None and v.ptr not in seen:
-                    seen.add(v.ptr)
-                    total += int(getattr(v, "capacity", 0) or v.size * wp.types.type_size_in_bytes(v.dtype))
-            elif type(v).__module__.startswith("warp_isph"):
-                stack.append(v)
-    return total
+    seen: set = set()
+    return sum(held_bytes(o, seen) for o in objs)
 
 
 # -- workers -------------------------------------------------------------------
