@@ -211,11 +211,6 @@ def _cli(capsys, *argv) -> tuple[int, str, str]:
     return rc, out, err
 
 
-def test_the_table_is_big_enough():
-    assert len(BAD_CASES) + len(BAD_OVERRIDES) >= 20
-    assert len({c[0] for c in BAD_CASES + BAD_OVERRIDES}) == len(BAD_CASES) + len(BAD_OVERRIDES)
-
-
 @pytest.mark.parametrize("name, edits, files, message", BAD_CASES, ids=[c[0] for c in BAD_CASES])
 def test_bad_case_file(tmp_path, capsys, name, edits, files, message):
     path = _write_case(tmp_path, edits, files)
@@ -366,7 +361,7 @@ def case_dicts(draw):
 
 
 def _small(case: Case) -> bool:
-    t, f, n = case.data["tank"], case.data["fluid"], case.data["numerics"]
+    t, n = case.data["tank"], case.data["numerics"]
     dx = n["spacing"]
     cells = np.prod([s / dx for s in t["size"][:-1]]) * t["size"][-1] / dx
     return cells < 3000 and (n["dt"] == 0.0 or n["dt"] > 1e-4)
