@@ -116,7 +116,7 @@ def preconditioners(case: str, n: int) -> dict:
 
     model, _ = make_model(case, 2, n, "cpu")
     out = {}
-    for pre in ("jacobi", "sgs"):
+    for pre in ("jacobi", "sgs", "multigrid"):
         solver = SolverISPH(model, SolverConfig(ppe_preconditioner=pre, threads=1))
         s0, s1, ctl = model.state(), model.state(), model.control()
         for _ in range(8):
@@ -139,10 +139,12 @@ def preconditioners(case: str, n: int) -> dict:
                     "relative_residual": float(np.linalg.norm(b - ax) / np.linalg.norm(b)),
                     "relative_residual_reported": st["last_relative_residual"]}
         r = out[pre]
-        print(f"{case} {n:>7d} {pre:6s} {r['iterations']:4d} it  {r['ms_per_solve']:8.2f} ms/solve  "
+        print(f"{case} {n:>7d} {pre:9s} {r['iterations']:4d} it  {r['ms_per_solve']:8.2f} ms/solve  "
               f"{r['ms_per_iteration']:.3f} ms/it  |b-Ax|/|b| {r['relative_residual']:.3e} "
               f"(reported {r['relative_residual_reported']:.3e})")
     out["sgs_over_jacobi_time"] = out["sgs"]["ms_per_solve"] / out["jacobi"]["ms_per_solve"]
+    out["multigrid_over_jacobi_time"] = out["multigrid"]["ms_per_solve"] / out["jacobi"]["ms_per_solve"]
+    out["multigrid_fallbacks"] = st["multigrid_fallbacks"]
     return out
 
 

@@ -15,7 +15,19 @@ from dataclasses import dataclass
 
 from .errors import CaseError
 
-PRECONDITIONERS = ("jacobi", "sgs")
+PRECONDITIONERS = ("auto", "jacobi", "sgs", "multigrid")
+# "auto": the multigrid on the CPU from this many PPE rows (fluid + wall particles) on, Jacobi below
+# and on CUDA (benchmarks/README.md: 3.5x / 3.7x faster solves at 53 k / 170 k rows, 2.4x at 16 k)
+AUTO_MULTIGRID_ROWS = 50_000
+
+
+def resolve_preconditioner(name: str, rows: int, cpu: bool) -> str:
+    """The preconditioner a solve runs for option ``name`` with ``rows`` PPE rows on the CPU
+    (``cpu``) or CUDA: ``name`` itself, or for ``"auto"`` the multigrid on the CPU from
+    :data:`AUTO_MULTIGRID_ROWS` rows on and Jacobi otherwise."""
+    if name != "auto":
+        return name
+    return "multigrid" if cpu and rows >= AUTO_MULTIGRID_ROWS else "jacobi"
 
 # the allowed ranges of the numeric SolverConfig options (the case file's ``[numerics]`` keys
 # check the same ranges): ``positive`` (> 0), ``low`` (>=), ``high`` (<=), ``below`` (<); ``unit``
@@ -178,9 +190,15 @@ class SolverConfig:
             unchanged (the relative 1e-6 alone corresponds to ~1e-8, below
             float32's density resolution).
         ppe_max_iterations: CG iteration limit; reaching it counts as a failure.
-        ppe_preconditioner: ``"jacobi"`` (every device) or ``"sgs"``, symmetric
-            Gauss-Seidel by Eisenstat's trick, CPU only (sequential): 2.1-2.3x
-            fewer iterations at 0.8-0.97x the time per solve (benchmarks/README.md).
+        ppe_preconditioner: ``"auto"`` (default: ``"multigrid"`` on the CPU from
+            AUTO_MULTIGRID_ROWS = 50 000 particles on, ``"jacobi"`` below and on
+            CUDA), ``"jacobi"`` (every device), ``"sgs"``, symmetric Gauss-Seidel
+            by Eisenstat's trick, CPU only (sequential): 2.1-2.3x fewer iterations
+            at 0.8-0.97x the time per solve, or ``"multigrid"``, an aggregation
+            multigrid V-cycle (:mod:`warp_isph.kernels.amg_cpu`), CPU only: 15x /
+            21x / 20x fewer iterations and 2.4x / 3.5x / 3.7x faster solves at
+            10 k / 40 k / 160 k fluid particles of the dam break
+            (benchmarks/README.md). The stopping rule is the same for all.
         cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max [-].
         dt_max: upper bound of the adaptive time step [s].
         side_wall_damping: gamma [1/s] of a linear drag -gamma u (u relative
@@ -209,7 +227,7 @@ class SolverConfig:
     ppe_tolerance: float = 1.0e-6
     ppe_density_tolerance: float = 1.0e-5
     ppe_max_iterations: int = 2000
-    ppe_preconditioner: str = "jacobi"
+    ppe_preconditioner: str = "auto"
     cfl: float = 0.1
     dt_max: float = 1.0e-2
     side_wall_damping: float = 0.0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .config import PRECONDITIONERS
 from .kernels import cg as K
+from .kernels.amg_cpu import AMGScratch
 from .kernels.cg_cpu import CSRScratch, cg_solve_native
 from .kernels.reduce import sum_partials, sum_rows_partial
 from .kernels.types import PPEMatrix
@@ -38,6 +38,8 @@ class Reducer:
 
 
 PATHS = ("native", "serial", "parallel")
+# the preconditioners a solve runs (the option "auto" is resolved by the solver) and their ids in the native loop
+NATIVE_CODES = {"jacobi": 0, "sgs": 1, "multigrid": 2}
 
 
 class JacobiPCG:
@@ -55,16 +57,18 @@ class JacobiPCG:
     * ``"serial"``: the same single launch in Warp's kernel language (the
       reference the native path is tested against; 3-4x slower per iteration).
 
-    ``preconditioner``: ``"jacobi"`` (every path) or ``"sgs"``, symmetric
-    Gauss-Seidel (D + L) D^-1 (D + U) by Eisenstat's trick (native path only;
-    :mod:`warp_isph.kernels.cg_cpu`).
+    ``preconditioner``: ``"jacobi"`` (every path), ``"sgs"``, symmetric
+    Gauss-Seidel (D + L) D^-1 (D + U) by Eisenstat's trick, or ``"multigrid"``,
+    an aggregation multigrid V-cycle over the rows' positions (:meth:`set_positions`;
+    :mod:`warp_isph.kernels.amg_cpu`), both on the native path only
+    (:mod:`warp_isph.kernels.cg_cpu`).
 
     Args: ``n`` unknowns; ``nchunks`` reduction chunks; ``tolerance``: relative
     residual ||r|| / ||b|| [-]; ``max_iterations`` (reaching it counts as a
     failure); ``density_tolerance`` [-] and ``dt`` ((1,) float32 step [s] on the
     device) set the density stop (see :class:`~warp_isph.config.SolverConfig`).
     Vectors ``x``, ``b`` are (n,) float64. Raises ValueError for an unknown path
-    or preconditioner, a CPU-only path on CUDA, or SGS off the native path.
+    or preconditioner, a CPU-only path on CUDA, or SGS or the multigrid off the native path.
     """
 
     def __init__(self, n: int, nchunks: int, device: wp.DeviceLike, tolerance: float, max_iterations: int,
@@ -81,8 +85,8 @@ class JacobiPCG:
         if path != "parallel" and not wp.get_device(device).is_cpu:
             raise ValueError(f"CG path {path!r} is single-threaded and for the CPU only; use 'parallel' on CUDA")
         self.path = path
-        if preconditioner not in PRECONDITIONERS:
-            raise ValueError(f"preconditioner {preconditioner!r} is not known; allowed: {', '.join(PRECONDITIONERS)}")
+        if preconditioner not in NATIVE_CODES:
+            raise ValueError(f"preconditioner {preconditioner!r} is not known; allowed: {', '.join(NATIVE_CODES)}")
         self.preconditioner = preconditioner
         self._check_preconditioner()
         self._csr = None
@@ -100,7 +104,7 @@ class JacobiPCG:
         if path == "native" and capacity > 0:
             self._csr_scratch(capacity)
         self.sc = wp.zeros(8, dtype=f64, device=device)
-        self.flags = wp.zeros(8, dtype=wp.int32, device=device)
+        self.flags = wp.zeros(K.NFLAGS, dtype=wp.int32, device=device)
         self.reduce = Reducer(3, nchunks, device)
         # the step's dt [s] on the device (for the density-tolerance bound)
         self.dt = dt if dt is not None else wp.ones(1, dtype=float, device=device)
@@ -139,8 +143,8 @@ class JacobiPCG:
         if self.path == "native":
             self._csr_scratch(mat.offd.size)
             wp.launch(cg_solve_native, dim=1,
-                      inputs=[mat, self.vectors, self.n, self.dt, self.sc, self.flags, self._csr,
-                              PRECONDITIONERS.index(self.preconditioner)],
+                      inputs=[mat, self.vectors, self.n, self.dt, self.sc, self.flags, self._csr, self._multigrid(),
+                              NATIVE_CODES[self.preconditioner]],
                       device=dev)
             return
         if self.path == "serial":
@@ -175,6 +179,32 @@ class JacobiPCG:
             if v.dh is None:
                 v.dh, v.di, v.sv = (wp.zeros(self.n, dtype=wp.float64, device=dev) for _ in range(3))
 
+    def set_positions(self, x: wp.array, cell: float) -> None:
+        """The rows' positions [m] (vec3, n; read at each solve) and the multigrid's first cell
+        size [m] (about twice the particle spacing), for the ``"multigrid"`` preconditioner."""
+        self._positions, self._cell = x, float(cell)
+
+    def _multigrid(self) -> AMGScratch:
+        """The multigrid's scratch (allocated on the first multigrid solve; empty otherwise): ints
+        for the groups, cell tables and coarse matrices' columns, reals for their values and
+        vectors (kernels/amg_cpu.py; a solve that would need more falls back to Jacobi)."""
+        if self.preconditioner != "multigrid" or getattr(self, "_positions", None) is None:
+            if getattr(self, "_amg_off", None) is None:
+                self._amg_off = AMGScratch()
+                self._amg_off.ints = wp.zeros(1, dtype=wp.int32, device=self.device)
+                self._amg_off.reals = wp.zeros(1, dtype=wp.float64, device=self.device)
+                self._amg_off.xs = wp.zeros(1, dtype=wp.vec3, device=self.device)
+                self._amg_off.cell = 0.0
+            return self._amg_off
+        a = getattr(self, "_amg", None)
+        if a is None:
+            n = self.n
+            a = self._amg = AMGScratch()
+            a.ints = wp.zeros(40 * n + 1024, dtype=wp.int32, device=self.device)
+            a.reals = wp.zeros(32 * n + 1024, dtype=wp.float64, device=self.device)
+        a.xs, a.cell = self._positions, self._cell
+        return a
+
     # -- statistics (host reads) --------------------------------------------
     def stats(self) -> dict[str, float]:
         """Iteration counts (last, total, max, mean), solves, failures (the limit was
@@ -189,6 +219,7 @@ class JacobiPCG:
             "iterations_max": int(f[5]),
             "iterations_mean": float(f[4]) / solves if solves else 0.0,
             "failures": int(f[6]),
+            "multigrid_fallbacks": int(f[K.FALLBACKS]),
             "last_relative_residual": float(np.sqrt(sc[3] / sc[4])) if sc[4] > 0 else 0.0,
         }
 

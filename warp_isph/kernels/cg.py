@@ -14,7 +14,7 @@ twin), so the second bound stops the solve once the rms density error it
 leaves is below eps; eps = 0 keeps the relative test alone.
 flags: 0 done, 1 iterations, 2 max iterations, 3 loop condition (1 = go on),
        4 iterations summed over solves, 5 largest iteration count, 6 failures,
-       7 solves
+       7 solves, 8 multigrid fallbacks (native path)
 """
 
 import warp as wp
@@ -38,6 +38,8 @@ ITER_SUM = wp.constant(4)
 ITER_MAX = wp.constant(5)
 FAILURES = wp.constant(6)
 SOLVES = wp.constant(7)
+FALLBACKS = 8     # native multigrid solves that fell back to Jacobi (kernels/amg_cpu.py)
+NFLAGS = 9
 
 
 @wp.struct

@@ -38,7 +38,8 @@ SGS-preconditioned CG in exact arithmetic.
 
 import warp as wp
 
-from .cg import CGVectors
+from .amg_cpu import AMGScratch, amg_snippet
+from .cg import FALLBACKS, CGVectors
 from .types import PPEMatrix
 
 _SNIPPET = r"""
@@ -113,6 +114,14 @@ auto stop = [&]() -> bool {
     return false;
 };
 double rz = 0.0;
+""" + amg_snippet(FALLBACKS) + r"""
+// z = M^-1 r (Jacobi, or the multigrid's V-cycle) and r.z
+auto precondition = [&]() -> double {
+    double t = 0.0;
+    if (amg_ok) { amg_apply(); for (int i = 0; i < nn; ++i) t += R[i] * Z[i]; }
+    else for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; t += R[i] * Z[i]; }
+    return t;
+};
 // the next direction p = y + beta p, beta = (r.z)_new / (r.z)_old, y the preconditioned residual
 auto next_direction = [&](double rz_new, const double* Y) {
     double beta = 0.0;
@@ -121,8 +130,8 @@ auto next_direction = [&](double rz_new, const double* Y) {
     for (int i = 0; i < nn; ++i) P[i] = Y[i] + beta * P[i];
 };
 if (!sgs) {
-    // Jacobi: z = D^-1 r
-    for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; rz += R[i] * Z[i]; }
+    // Jacobi (z = D^-1 r) or the multigrid
+    rz = precondition();
     for (int i = 0; i < nn; ++i) P[i] = Z[i];
     while (!done) {
         double pq = 0.0;
@@ -145,9 +154,7 @@ if (!sgs) {
         it += 1;
         done = stop();
         if (!done) {
-            double rz_new = 0.0;
-            for (int i = 0; i < nn; ++i) { Z[i] = R[i] / D[i]; rz_new += R[i] * Z[i]; }
-            next_direction(rz_new, Z);
+            next_direction(precondition(), Z);
         }
     }
 } else {
@@ -230,11 +237,11 @@ class CSRScratch:
 
 @wp.func_native(_SNIPPET)
 def _pcg_native(mat: PPEMatrix, v: CGVectors, n: int, dt: wp.array(dtype=float), sc: wp.array(dtype=wp.float64),
-                flags: wp.array(dtype=wp.int32), csr: CSRScratch, precond: int): ...
+                flags: wp.array(dtype=wp.int32), csr: CSRScratch, amg: AMGScratch, precond: int): ...
 
 
 @wp.kernel
 def cg_solve_native(mat: PPEMatrix, v: CGVectors, n: int, dt: wp.array(dtype=float), sc: wp.array(dtype=wp.float64),
-                    flags: wp.array(dtype=wp.int32), csr: CSRScratch, precond: int):
-    """The whole PCG solve, one launch of one thread (CPU only); precond 0 Jacobi, 1 SGS."""
-    _pcg_native(mat, v, n, dt, sc, flags, csr, precond)
+                    flags: wp.array(dtype=wp.int32), csr: CSRScratch, amg: AMGScratch, precond: int):
+    """The whole PCG solve, one launch of one thread (CPU only); precond 0 Jacobi, 1 SGS, 2 multigrid."""
+    _pcg_native(mat, v, n, dt, sc, flags, csr, amg, precond)
