@@ -321,7 +321,7 @@ def run_warp(spec: dict) -> dict:
     t0 = time.perf_counter()
     model, geom = make_model(spec["case"], spec["dim"], spec["n"], dev)
     cfg = SolverConfig(ppe_tolerance=spec["tol"], ppe_density_tolerance=spec.get("density_tol", 0.0),
-                       threads=int(spec.get("threads", 1)))
+                       threads=int(spec.get("threads", 1)), ppe_preconditioner=spec.get("preconditioner", "auto"))
     solver = SolverISPH(model, cfg)
     sa, sb, control = model.state(), model.state(), model.control()
     wp.synchronize_device(dev)
@@ -729,6 +729,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="smoke run: sizes 1k,2k, 1 warm-up + 2 timed steps")
     p.add_argument("--device", default="cpu", help="Warp device of the solver (cpu, cuda, cuda:1)")
     p.add_argument("--tol", type=float, default=1e-6, help="numerics.ppe_tolerance of both codes (default 1e-6)")
+    p.add_argument("--preconditioner", default="auto", choices=["auto", "jacobi", "sgs", "multigrid"],
+                   help="warp_isph's numerics.ppe_preconditioner (default auto: the multigrid on the CPU; the "
+                        "baseline's CG is Jacobi)")
     p.add_argument("--density-tol", type=float, default=0.0,
                    help="numerics.ppe_density_tolerance of both codes (default 0: the relative test alone; "
                         "1e-5 is the solver's default stop)")
@@ -779,6 +782,7 @@ def main(argv=None) -> int:
     args.warmup = max(1, args.warmup)
     report = {"args": {"sizes": sizes, "cases": cases, "dims": dims, "steps": args.steps, "warmup": args.warmup,
                        "device": args.device, "tol": args.tol, "density_tol": args.density_tol,
+                       "preconditioner": args.preconditioner,
                        "baseline": not args.no_baseline,
                        "threads": args.threads},
               "machine": machine_info(args.device), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -791,7 +795,7 @@ def main(argv=None) -> int:
                 rho_path = os.path.join(tmp, f"rho_rest_{dim}_{case}_{n}.npy")
                 spec = {"dim": dim, "case": case, "n": n, "steps": args.steps, "warmup": args.warmup,
                         "tol": args.tol, "density_tol": args.density_tol, "device": args.device,
-                        "threads": args.threads,
+                        "threads": args.threads, "preconditioner": args.preconditioner,
                         "rho_rest_path": rho_path,
                         "cold": not args.no_cold}
                 todo = ["warp"] + ([] if args.no_baseline else ["baseline"])

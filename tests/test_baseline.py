@@ -43,7 +43,7 @@ def _pair(tank=(0.1, 0.065), spacing=0.004, fill=0.05, length=None, viscosity=0.
              .fill(fill, length=length).finalize("cpu"))
     # compared at the relative-residual test alone unless a config is given (the density stop
     # ends the solves early, where the two codes' iterates still differ by more than REL_TOL)
-    cfg = config or SolverConfig(ppe_density_tolerance=0.0)
+    cfg = config or SolverConfig(ppe_density_tolerance=0.0, ppe_preconditioner="jacobi")
     solver = SolverISPH(model, cfg)
     control = model.control()
     if motion:
@@ -108,7 +108,8 @@ def test_same_density_stop():
     kw = dict(tank=(0.2, 0.1), fill=0.06, length=0.06, motion=motion)
     counts = {}
     for tol in (1e-5, 0.0):
-        model, solver, control, base = _pair(config=SolverConfig(ppe_density_tolerance=tol), **kw)
+        cfg = SolverConfig(ppe_density_tolerance=tol, ppe_preconditioner="jacobi")
+        model, solver, control, base = _pair(config=cfg, **kw)
         counts[tol] = []
         for k, sa, bs in _run(model, solver, control, base, 4):
             its = solver.cg.stats()["last_iterations"]

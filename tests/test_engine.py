@@ -243,7 +243,7 @@ def test_cg_paths_agree():
     model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
     results = []
     for path, chunks in (("native", 1), ("serial", 1), ("parallel", 7)):
-        solver = SolverISPH(model, SolverConfig(reductions=chunks))
+        solver = SolverISPH(model, SolverConfig(reductions=chunks, ppe_preconditioner="jacobi"))
         solver.cg.path = path
         s0, s1, ctl = model.state(), model.state(), model.control()
         for _ in range(3):

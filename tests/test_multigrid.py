@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank
-from warp_isph.config import AUTO_MULTIGRID_ROWS, resolve_preconditioner
+from warp_isph.config import resolve_preconditioner
 
 
 def _steps(model, pre: str, n: int = 3, dt: float = 1e-3, positions_cell: float | None = None):
@@ -63,10 +63,9 @@ def test_multigrid_falls_back_to_jacobi_when_its_levels_do_not_fit():
     assert np.array_equal(pj, pm) and sj["iterations_total"] == sm["iterations_total"]
 
 
-def test_auto_preconditioner_is_the_multigrid_for_large_cpu_runs_only():
-    assert resolve_preconditioner("auto", AUTO_MULTIGRID_ROWS, cpu=True) == "multigrid"
-    assert resolve_preconditioner("auto", AUTO_MULTIGRID_ROWS - 1, cpu=True) == "jacobi"
-    assert resolve_preconditioner("auto", 10 * AUTO_MULTIGRID_ROWS, cpu=False) == "jacobi"
-    assert resolve_preconditioner("sgs", 10, cpu=True) == "sgs"
+def test_auto_preconditioner_is_the_multigrid_on_the_cpu_and_jacobi_on_cuda():
+    assert resolve_preconditioner("auto", cpu=True) == "multigrid"
+    assert resolve_preconditioner("auto", cpu=False) == "jacobi"
+    assert resolve_preconditioner("sgs", cpu=True) == "sgs"
     model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
-    assert SolverISPH(model).cg.preconditioner == "jacobi"      # a small run keeps the Jacobi CG
+    assert SolverISPH(model).cg.preconditioner == "multigrid"

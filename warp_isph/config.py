@@ -16,18 +16,15 @@ from dataclasses import dataclass
 from .errors import CaseError
 
 PRECONDITIONERS = ("auto", "jacobi", "sgs", "multigrid")
-# "auto": the multigrid on the CPU from this many PPE rows (fluid + wall particles) on, Jacobi below
-# and on CUDA (benchmarks/README.md: 3.5x / 3.7x faster solves at 53 k / 170 k rows, 2.4x at 16 k)
-AUTO_MULTIGRID_ROWS = 50_000
 
 
-def resolve_preconditioner(name: str, rows: int, cpu: bool) -> str:
-    """The preconditioner a solve runs for option ``name`` with ``rows`` PPE rows on the CPU
-    (``cpu``) or CUDA: ``name`` itself, or for ``"auto"`` the multigrid on the CPU from
-    :data:`AUTO_MULTIGRID_ROWS` rows on and Jacobi otherwise."""
+def resolve_preconditioner(name: str, cpu: bool) -> str:
+    """The preconditioner a solve runs for option ``name`` on the CPU (``cpu``) or CUDA: ``name``
+    itself, or for ``"auto"`` the multigrid on the CPU and Jacobi on CUDA (the multigrid's
+    sweeps are sequential)."""
     if name != "auto":
         return name
-    return "multigrid" if cpu and rows >= AUTO_MULTIGRID_ROWS else "jacobi"
+    return "multigrid" if cpu else "jacobi"
 
 # the allowed ranges of the numeric SolverConfig options (the case file's ``[numerics]`` keys
 # check the same ranges): ``positive`` (> 0), ``low`` (>=), ``high`` (<=), ``below`` (<); ``unit``
@@ -190,15 +187,17 @@ class SolverConfig:
             unchanged (the relative 1e-6 alone corresponds to ~1e-8, below
             float32's density resolution).
         ppe_max_iterations: CG iteration limit; reaching it counts as a failure.
-        ppe_preconditioner: ``"auto"`` (default: ``"multigrid"`` on the CPU from
-            AUTO_MULTIGRID_ROWS = 50 000 particles on, ``"jacobi"`` below and on
-            CUDA), ``"jacobi"`` (every device), ``"sgs"``, symmetric Gauss-Seidel
+        ppe_preconditioner: ``"auto"`` (default: ``"multigrid"`` on the CPU,
+            ``"jacobi"`` on CUDA), ``"jacobi"`` (every device), ``"sgs"``, symmetric Gauss-Seidel
             by Eisenstat's trick, CPU only (sequential): 2.1-2.3x fewer iterations
             at 0.8-0.97x the time per solve, or ``"multigrid"``, an aggregation
             multigrid V-cycle (:mod:`warp_isph.kernels.amg_cpu`), CPU only: 15x /
             21x / 20x fewer iterations and 2.4x / 3.5x / 3.7x faster solves at
             10 k / 40 k / 160 k fluid particles of the dam break
-            (benchmarks/README.md). The stopping rule is the same for all.
+            (benchmarks/README.md); on the seed case at 1 mm 1.6 iterations a step
+            against 19.9, in the same time, and the horizontal load's high-frequency
+            noise 2.4x lower (benchmarks/load_noise.py). The stopping rule is the
+            same for all.
         cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max [-].
         dt_max: upper bound of the adaptive time step [s].
         side_wall_damping: gamma [1/s] of a linear drag -gamma u (u relative

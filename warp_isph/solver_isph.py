@@ -138,7 +138,7 @@ class SolverISPH:
                             "only; use 'jacobi' or 'auto' on CUDA")
         self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations,
                             density_tolerance=cfg.ppe_density_tolerance, dt=self.dt_scale, capacity=self.ppe.offd.size,
-                            preconditioner=resolve_preconditioner(cfg.ppe_preconditioner, n, cpu))
+                            preconditioner=resolve_preconditioner(cfg.ppe_preconditioner, cpu))
         # the multigrid preconditioner groups the rows by their predicted positions, 2 l0 cells first
         self.cg.set_positions(self.x_star, 2.0 * dx)
         normal = np.zeros(3, dtype=np.float32)
