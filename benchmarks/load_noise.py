@@ -3,13 +3,13 @@ a tighter solve costs.
 
 The ``sway-sloshing`` tank (5 mm, 3420 fluid particles) swayed at sigma = 0.9 omega_1, A = 2.25 mm
 (1.5 % of the depth), ramped over 2 periods, for ``--t-end`` seconds, the loads read every 10 ms:
-for each ``numerics.ppe_density_tolerance`` (0 = the relative residual alone), the RMS of the
+for each preconditioner and ``numerics.ppe_density_tolerance`` (0 = the relative residual alone), the RMS of the
 high-frequency part of the horizontal force fy and of the vertical force fz (each less its 0.1 s
 moving average: what no sloshing mode below 31 rad/s explains; after the first second) [N/m], the
 RMS of fy itself, and the CG iterations and the wall time per step (one thread). The solve's
 other rule, the relative residual 1e-6, stays.
 
-Usage: ``python benchmarks/load_noise.py [--t-end 3] [--tolerances 1e-5,1e-6,1e-7,0]``;
+Usage: ``python benchmarks/load_noise.py [--t-end 3] [--runs jacobi:1e-5,multigrid:1e-5,...]``;
 writes ``benchmarks/results/load_noise.json``. Force of the liquid on the tank, tank axes
 (y along the sway, z up), per metre of the 2D section.
 """
@@ -34,11 +34,12 @@ def high_pass(a: np.ndarray, n: int) -> np.ndarray:
     return (a - avg)[n:-n]
 
 
-def run(tolerance: float, t_end: float, interval: float = 0.01) -> dict:
+def run(preconditioner: str, tolerance: float, t_end: float, interval: float = 0.01) -> dict:
     from warp_isph.case import Case
     from warp_isph.simulation import Simulation
 
-    case = Case.load("sway-sloshing", SETTINGS + [f"numerics.ppe_density_tolerance={tolerance}"])
+    case = Case.load("sway-sloshing", SETTINGS + [f"numerics.ppe_density_tolerance={tolerance}",
+                                                  f'numerics.ppe_preconditioner="{preconditioner}"'])
     sim = Simulation(case, device="cpu")
     t, fy, fz = [], [], []
     start = time.perf_counter()
@@ -55,7 +56,7 @@ def run(tolerance: float, t_end: float, interval: float = 0.01) -> dict:
     late = t > 1.0
     n = int(round(WINDOW_S / interval))
     stats = sim.solver.stats()
-    return {"ppe_density_tolerance": tolerance,
+    return {"ppe_preconditioner": preconditioner, "ppe_density_tolerance": tolerance,
             "fy_high_frequency_rms_N_per_m": float(high_pass(fy[late], n).std()),
             "fz_high_frequency_rms_N_per_m": float(high_pass(fz[late], n).std()),
             "fy_rms_N_per_m": float(fy[late].std()),
@@ -66,16 +67,18 @@ def run(tolerance: float, t_end: float, interval: float = 0.01) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--t-end", type=float, default=3.0, help="simulated time of each run [s] (default 3)")
-    p.add_argument("--tolerances", default="1e-5,1e-6,1e-7,0",
-                   help="numerics.ppe_density_tolerance values, comma-separated (default 1e-5,1e-6,1e-7,0)")
+    p.add_argument("--runs", default="jacobi:1e-5,jacobi:1e-6,jacobi:1e-7,jacobi:0,multigrid:1e-5,multigrid:1e-6",
+                   help="PRECONDITIONER:DENSITY_TOLERANCE pairs, comma-separated (default: Jacobi at 1e-5, 1e-6, "
+                        "1e-7 and 0, the multigrid at 1e-5 and 1e-6)")
     p.add_argument("--json", type=Path, default=RESULTS / "load_noise.json")
     args = p.parse_args(argv)
     quiet_warp()
     rows = []
-    for tol in (float(v) for v in args.tolerances.split(",")):
-        rows.append(run(tol, args.t_end))
+    for item in args.runs.split(","):
+        pre, tol = item.split(":")
+        rows.append(run(pre, float(tol), args.t_end))
         r = rows[-1]
-        print(f"density tolerance {tol:g}: fy high-frequency RMS {r['fy_high_frequency_rms_N_per_m']:.3f} N/m, "
+        print(f"{pre}, density tolerance {float(tol):g}: fy high-frequency RMS {r['fy_high_frequency_rms_N_per_m']:.3f} N/m, "
               f"fz {r['fz_high_frequency_rms_N_per_m']:.3f} N/m (fy RMS {r['fy_rms_N_per_m']:.2f}); "
               f"{r['cg_iterations_per_step']:.1f} CG iterations, {r['wall_ms_per_step']:.1f} ms per step", flush=True)
     write_json(args.json, {
