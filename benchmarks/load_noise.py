@@ -78,7 +78,8 @@ def main(argv=None) -> int:
         pre, tol = item.split(":")
         rows.append(run(pre, float(tol), args.t_end))
         r = rows[-1]
-        print(f"{pre}, density tolerance {float(tol):g}: fy high-frequency RMS {r['fy_high_frequency_rms_N_per_m']:.3f} N/m, "
+        print(f"{pre}, density tolerance {float(tol):g}: fy high-frequency RMS "
+              f"{r['fy_high_frequency_rms_N_per_m']:.3f} N/m, "
               f"fz {r['fz_high_frequency_rms_N_per_m']:.3f} N/m (fy RMS {r['fy_rms_N_per_m']:.2f}); "
               f"{r['cg_iterations_per_step']:.1f} CG iterations, {r['wall_ms_per_step']:.1f} ms per step", flush=True)
     write_json(args.json, {
