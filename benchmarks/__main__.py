@@ -321,7 +321,7 @@ def run_warp(spec: dict) -> dict:
     t0 = time.perf_counter()
     model, geom = make_model(spec["case"], spec["dim"], spec["n"], dev)
     cfg = SolverConfig(ppe_tolerance=spec["tol"], ppe_density_tolerance=spec.get("density_tol", 0.0),
-                       threads=int(spec.get("threads", 1)), ppe_preconditioner=spec.get("preconditioner", "auto"))
+                       threads=int(spec.get("threads", 1)), ppe_preconditioner=spec.get("preconditioner", "jacobi"))
     solver = SolverISPH(model, cfg)
     sa, sb, control = model.state(), model.state(), model.control()
     wp.synchronize_device(dev)
@@ -729,9 +729,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="smoke run: sizes 1k,2k, 1 warm-up + 2 timed steps")
     p.add_argument("--device", default="cpu", help="Warp device of the solver (cpu, cuda, cuda:1)")
     p.add_argument("--tol", type=float, default=1e-6, help="numerics.ppe_tolerance of both codes (default 1e-6)")
-    p.add_argument("--preconditioner", default="auto", choices=["auto", "jacobi", "sgs", "multigrid"],
-                   help="warp_isph's numerics.ppe_preconditioner (default auto: the multigrid on the CPU; the "
-                        "baseline's CG is Jacobi)")
+    p.add_argument("--preconditioner", default="jacobi", choices=["jacobi", "sgs", "multigrid"],
+                   help="warp_isph's numerics.ppe_preconditioner (default jacobi, as the baseline's CG)")
     p.add_argument("--density-tol", type=float, default=0.0,
                    help="numerics.ppe_density_tolerance of both codes (default 0: the relative test alone; "
                         "1e-5 is the solver's default stop)")

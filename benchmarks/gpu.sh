@@ -90,7 +90,7 @@ if [ "$PART" = all ] || [ "$PART" = seed ]; then
     echo "== 1. seed case (cosine-sloshing, spacing $SEED_SPACING m, to $SEED_END s) on cuda and cpu"
     for dev in cuda cpu; do
         t0=$(date +%s)
-        # both with the Jacobi CG (the CPU's default multigrid does not run on CUDA): the same solve
+        # both with the Jacobi CG (the multigrid runs on the CPU only): the same solve
         "$PY" -m warp_isph run cosine-sloshing --device "$dev" --no-progress --out "$WORK/seed_$dev" \
             --set numerics.spacing="$SEED_SPACING" --set numerics.end_time="$SEED_END" \
             --set 'numerics.ppe_preconditioner="jacobi"' || status=1

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank
-from warp_isph.config import resolve_preconditioner
 
 
 def _steps(model, pre: str, n: int = 3, dt: float = 1e-3, positions_cell: float | None = None):
@@ -61,11 +60,3 @@ def test_multigrid_falls_back_to_jacobi_when_its_levels_do_not_fit():
     pm, sm, _ = _steps(model, "multigrid", positions_cell=1e-6)
     assert sm["multigrid_fallbacks"] == sm["solves"] > 0
     assert np.array_equal(pj, pm) and sj["iterations_total"] == sm["iterations_total"]
-
-
-def test_auto_preconditioner_is_the_multigrid_on_the_cpu_and_jacobi_on_cuda():
-    assert resolve_preconditioner("auto", cpu=True) == "multigrid"
-    assert resolve_preconditioner("auto", cpu=False) == "jacobi"
-    assert resolve_preconditioner("sgs", cpu=True) == "sgs"
-    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
-    assert SolverISPH(model).cg.preconditioner == "multigrid"

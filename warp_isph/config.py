@@ -15,16 +15,7 @@ from dataclasses import dataclass
 
 from .errors import CaseError
 
-PRECONDITIONERS = ("auto", "jacobi", "sgs", "multigrid")
-
-
-def resolve_preconditioner(name: str, cpu: bool) -> str:
-    """The preconditioner a solve runs for option ``name`` on the CPU (``cpu``) or CUDA: ``name``
-    itself, or for ``"auto"`` the multigrid on the CPU and Jacobi on CUDA (the multigrid's
-    sweeps are sequential)."""
-    if name != "auto":
-        return name
-    return "multigrid" if cpu else "jacobi"
+PRECONDITIONERS = ("jacobi", "sgs", "multigrid")
 
 # the allowed ranges of the numeric SolverConfig options (the case file's ``[numerics]`` keys
 # check the same ranges): ``positive`` (> 0), ``low`` (>=), ``high`` (<=), ``below`` (<); ``unit``
@@ -187,17 +178,19 @@ class SolverConfig:
             unchanged (the relative 1e-6 alone corresponds to ~1e-8, below
             float32's density resolution).
         ppe_max_iterations: CG iteration limit; reaching it counts as a failure.
-        ppe_preconditioner: ``"auto"`` (default: ``"multigrid"`` on the CPU,
-            ``"jacobi"`` on CUDA), ``"jacobi"`` (every device), ``"sgs"``, symmetric Gauss-Seidel
-            by Eisenstat's trick, CPU only (sequential): 2.1-2.3x fewer iterations
-            at 0.8-0.97x the time per solve, or ``"multigrid"``, an aggregation
-            multigrid V-cycle (:mod:`warp_isph.kernels.amg_cpu`), CPU only: 15x /
-            21x / 20x fewer iterations and 2.4x / 3.5x / 3.7x faster solves at
-            10 k / 40 k / 160 k fluid particles of the dam break
-            (benchmarks/README.md); on the seed case at 1 mm 1.6 iterations a step
-            against 19.9, in the same time, and the horizontal load's high-frequency
-            noise 2.4x lower (benchmarks/load_noise.py). The stopping rule is the
-            same for all.
+        ppe_preconditioner: ``"jacobi"`` (default, every device), ``"sgs"``,
+            symmetric Gauss-Seidel by Eisenstat's trick, CPU only (sequential):
+            2.1-2.3x fewer iterations at 0.8-0.97x the time per solve, or
+            ``"multigrid"``, an aggregation multigrid V-cycle
+            (:mod:`warp_isph.kernels.amg_cpu`), CPU only: 15x / 21x / 20x fewer
+            iterations and 2.4x / 3.5x / 3.7x faster solves at 10 k / 40 k /
+            160 k fluid particles of the dam break (benchmarks/README.md). Its
+            answer at the default density stop is not the Jacobi CG's: one
+            V-cycle often meets the stop and leaves a local error where Jacobi
+            leaves a smooth one (loads' high-frequency noise 2.4x lower, but
+            SPHERIC-10's first impact 0.17 s late); with it set
+            ``ppe_density_tolerance = 0`` (docs/PERFORMANCE.md). The stopping
+            rule is the same for all.
         cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max [-].
         dt_max: upper bound of the adaptive time step [s].
         side_wall_damping: gamma [1/s] of a linear drag -gamma u (u relative
@@ -226,7 +219,7 @@ class SolverConfig:
     ppe_tolerance: float = 1.0e-6
     ppe_density_tolerance: float = 1.0e-5
     ppe_max_iterations: int = 2000
-    ppe_preconditioner: str = "auto"
+    ppe_preconditioner: str = "jacobi"
     cfl: float = 0.1
     dt_max: float = 1.0e-2
     side_wall_damping: float = 0.0

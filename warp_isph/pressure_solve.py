@@ -38,7 +38,7 @@ class Reducer:
 
 
 PATHS = ("native", "serial", "parallel")
-# the preconditioners a solve runs (the option "auto" is resolved by the solver) and their ids in the native loop
+# the preconditioners and their ids in the native loop
 NATIVE_CODES = {"jacobi": 0, "sgs": 1, "multigrid": 2}
 
 
