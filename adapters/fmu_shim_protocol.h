@@ -1,0 +1,192 @@
+/* The worker protocol of fmu_shim.c (one translation unit: this header is included there once):
+ * the FMU instance, percent-encoding of strings, calls sent as lines to the worker's stdin with
+ * the buffered inputs first, answers read back (log lines forwarded to the host's logger, the
+ * result line kept), and where the Python interpreter and the resources folder are.
+ */
+#ifndef WARP_ISPH_FMU_SHIM_PROTOCOL_H
+#define WARP_ISPH_FMU_SHIM_PROTOCOL_H
+
+#include <errno.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "fmi2_shim.h"
+
+typedef struct {
+    pid_t pid;
+    FILE *to, *from;
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment env;
+    char name[256];
+    int dead;
+    char *line;        /* the last result line's payload */
+    size_t cap;
+    char **strings;    /* fmi2GetString results, valid until the next call */
+    size_t nstrings;
+    unsigned char *blob; /* serialized state of the last fmi2SerializedFMUstateSize */
+    size_t nblob;
+    unsigned *in_vr, *out_vr;   /* Real inputs (fmi2SetReal buffered here until fmi2DoStep) and outputs */
+    size_t n_in, n_out;
+    double *out_val;            /* the outputs after the last step (fmi2GetReal answered from here) */
+    int out_valid;
+    unsigned *pend_vr;          /* inputs set since the last call that reached the worker */
+    double *pend_val;
+    size_t n_pend;
+} Inst;
+
+static void encode(FILE *f, const char *s) {
+    for (; s && *s; s++) {
+        unsigned char ch = (unsigned char)*s;
+        if (ch <= ' ' || ch == '%' || ch >= 127) fprintf(f, "%%%02X", ch); else fputc(ch, f);
+    }
+    fputc('.', f);     /* an empty string is "." */
+}
+
+static char *decode(const char *s, size_t n) {
+    char *out = malloc(n + 1);
+    size_t k = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (s[i] == '%' && i + 2 < n + 1) {
+            unsigned v; sscanf(s + i + 1, "%2X", &v); out[k++] = (char)v; i += 2;
+        } else out[k++] = s[i];
+    }
+    if (k && out[k - 1] == '.') k--;
+    out[k] = 0;
+    return out;
+}
+
+static void log_to_host(Inst *c, int status, const char *cat, const char *msg) {
+    if (!c->logger) return;
+    /* the message is the format string (hosts print it as such): '%' doubled, no arguments */
+    size_t n = strlen(msg), k = 0;
+    char *fmt = malloc(2 * n + 1);
+    for (size_t i = 0; i < n; i++) { fmt[k++] = msg[i]; if (msg[i] == '%') fmt[k++] = '%'; }
+    fmt[k] = 0;
+    c->logger(c->env, c->name, (fmi2Status)status, cat, fmt);
+    free(fmt);
+}
+
+/* Reads the worker's answer: forwards its log lines, keeps the result line; returns its status. */
+static fmi2Status answer(Inst *c) {
+    for (;;) {
+        ssize_t n = getline(&c->line, &c->cap, c->from);
+        if (n <= 0) {
+            c->dead = 1;
+            log_to_host(c, fmi2Fatal, "logStatusFatal", "the warp_isph worker process ended (see its stderr)");
+            return fmi2Fatal;
+        }
+        if (c->line[n - 1] == '\n') c->line[--n] = 0;
+        if (c->line[0] == 'L') {
+            int st = 0; char cat[128] = {0}; int off = 0;
+            if (sscanf(c->line, "L %d %127s %n", &st, cat, &off) >= 2) {
+                char *m = decode(c->line + off, strlen(c->line + off));
+                char *k = decode(cat, strlen(cat));
+                log_to_host(c, st, k, m);
+                free(m); free(k);
+            }
+        } else if (c->line[0] == 'R') {
+            int st = fmi2Fatal;
+            sscanf(c->line, "R %d", &st);
+            return (fmi2Status)st;
+        }
+    }
+}
+
+static fmi2Status vsend_raw(Inst *c, const char *fmt, va_list ap) {
+    if (!c || c->dead) return fmi2Fatal;
+    vfprintf(c->to, fmt, ap);
+    fputc('\n', c->to);
+    if (fflush(c->to) != 0) { c->dead = 1; return fmi2Fatal; }
+    return answer(c);
+}
+
+static fmi2Status send_raw(Inst *c, const char *fmt, ...) {
+    va_list ap; va_start(ap, fmt); fmi2Status st = vsend_raw(c, fmt, ap); va_end(ap); return st;
+}
+
+static void write_pending(Inst *c) {       /* " n vr... v..." of the buffered inputs */
+    fprintf(c->to, " %zu", c->n_pend);
+    for (size_t i = 0; i < c->n_pend; i++) fprintf(c->to, " %u", c->pend_vr[i]);
+    for (size_t i = 0; i < c->n_pend; i++) fprintf(c->to, " %.17g", c->pend_val[i]);
+    c->n_pend = 0;
+}
+
+/* Sends the buffered inputs before any other call reaches the worker (calls stay in order). */
+static fmi2Status flush(Inst *c) {
+    if (!c || c->dead) return fmi2Fatal;
+    if (!c->n_pend) return fmi2OK;
+    fputs("SR", c->to);
+    write_pending(c);
+    return send_raw(c, "");
+}
+
+static fmi2Status send(Inst *c, const char *fmt, ...) {
+    fmi2Status st = flush(c);
+    if (st > fmi2Warning) return st;
+    c->out_valid = 0;
+    va_list ap; va_start(ap, fmt); st = vsend_raw(c, fmt, ap); va_end(ap); return st;
+}
+
+static long find(const unsigned *a, size_t n, unsigned vr) {
+    for (size_t i = 0; i < n; i++) if (a[i] == vr) return (long)i;
+    return -1;
+}
+
+static void read_outputs(Inst *c, char *p) {      /* the output values after a result's status */
+    for (size_t i = 0; i < c->n_out; i++) c->out_val[i] = strtod(p, &p);
+    c->out_valid = 1;
+}
+
+static unsigned *read_vrs(char **p, size_t *n) {
+    *n = (size_t)strtoul(*p, p, 10);
+    unsigned *v = calloc(*n ? *n : 1, sizeof(unsigned));
+    for (size_t i = 0; i < *n; i++) v[i] = (unsigned)strtoul(*p, p, 10);
+    return v;
+}
+
+/* the values after "R <status>" */
+static char *payload(Inst *c) {
+    char *p = c->line + 1;
+    while (*p == ' ') p++;
+    while (*p && *p != ' ') p++;
+    return p;
+}
+
+static char *find_python(const char *resources) {
+    const char *env = getenv("WARP_ISPH_FMU_PYTHON");
+    if (env && *env) return strdup(env);
+    char path[4200];
+    snprintf(path, sizeof path, "%s/python.txt", resources);
+    FILE *f = fopen(path, "r");
+    if (!f) return strdup("python3");
+    char buf[4096] = {0};
+    if (!fgets(buf, sizeof buf, f)) buf[0] = 0;
+    fclose(f);
+    buf[strcspn(buf, "\r\n")] = 0;
+    return strdup(buf[0] ? buf : "python3");
+}
+
+static void uri_path(const char *s, char *out, size_t cap) {   /* %XX-decode a file URI's path */
+    size_t k = 0;
+    for (size_t i = 0; s[i] && k + 1 < cap; i++) {
+        unsigned v;
+        if (s[i] == '%' && s[i + 1] && s[i + 2] && sscanf(s + i + 1, "%2X", &v) == 1) { out[k++] = (char)v; i += 2; }
+        else out[k++] = s[i];
+    }
+    out[k] = 0;
+}
+
+static const char *resources_path(const char *uri) {
+    if (strncmp(uri, "file:///", 8) == 0) return uri + 7;
+    if (strncmp(uri, "file:/", 6) == 0) return uri + 5;
+    return uri;
+}
+
+#endif
