@@ -54,9 +54,12 @@ def test_multigrid_same_pressure_as_jacobi_in_far_fewer_iterations(tank, spacing
 
 def test_multigrid_falls_back_to_jacobi_when_its_levels_do_not_fit():
     """A first cell far below the spacing makes a cell table larger than the scratch allows: the
-    solve runs Jacobi instead (bit for bit the Jacobi CG's pressure) and counts the fallback."""
+    solve runs Jacobi instead (bit for bit the Jacobi CG's pressure) and counts the fallback,
+    a counter reset_stats zeroes with the others."""
     model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
     pj, sj, _ = _steps(model, "jacobi")
-    pm, sm, _ = _steps(model, "multigrid", positions_cell=1e-6)
+    pm, sm, solver = _steps(model, "multigrid", positions_cell=1e-6)
     assert sm["multigrid_fallbacks"] == sm["solves"] > 0
     assert np.array_equal(pj, pm) and sj["iterations_total"] == sm["iterations_total"]
+    solver.cg.reset_stats()
+    assert solver.stats()["multigrid_fallbacks"] == solver.stats()["solves"] == 0

@@ -26,6 +26,7 @@ import warp as wp
 
 from .kernels import neighbours as KN
 from .kernels import operators as KO
+from .kernels.types import struct_of
 from .smoothing import kernel_alpha, kernel_id
 
 log = logging.getLogger(__name__)
@@ -149,11 +150,8 @@ class SPHOperators:
                   self.n, dims, counts.min(initial=0), counts.max(initial=0), self.max_neighbours)
 
     def _particle_set(self) -> KO.ParticleSet:
-        ps = KO.ParticleSet()
-        ps.x, ps.mass, ps.rho = self.x, self.mass, self.rho
-        ps.nbr_count, ps.nbr_index = self.nbr_count, self.nbr_index
-        ps.inv_h, ps.alpha, ps.kind, ps.eta2 = self.inv_h, self.alpha, self.kind, self.eta2
-        return ps
+        return struct_of(KO.ParticleSet, x=self.x, mass=self.mass, rho=self.rho, nbr_count=self.nbr_count,
+                         nbr_index=self.nbr_index, inv_h=self.inv_h, alpha=self.alpha, kind=self.kind, eta2=self.eta2)
 
     def _launch(self, kernel, fields: list, out: wp.array) -> None:
         wp.launch(kernel, dim=self.n, inputs=[self._particle_set(), *fields], outputs=[out], device=self.device)

@@ -1,4 +1,5 @@
-"""Host side of the Jacobi-PCG pressure solve (kernels in :mod:`warp_isph.kernels.cg`)."""
+"""Host side of the preconditioned CG pressure solve (kernels in :mod:`warp_isph.kernels.cg`,
+:mod:`~warp_isph.kernels.cg_cpu` and :mod:`~warp_isph.kernels.amg_cpu`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from .kernels import cg as K
 from .kernels.amg_cpu import AMGScratch
 from .kernels.cg_cpu import CSRScratch, cg_solve_native
 from .kernels.reduce import sum_partials, sum_rows_partial
-from .kernels.types import PPEMatrix
+from .kernels.types import PPEMatrix, struct_of
 
 
 class Reducer:
@@ -90,6 +91,9 @@ class JacobiPCG:
         self.preconditioner = preconditioner
         self._check_preconditioner()
         self._csr = None
+        # the multigrid's rows' positions and first cell (set_positions), its scratch, and the
+        # empty scratch the native loop gets when it does not run the multigrid
+        self._positions, self._cell, self._amg, self._amg_off = None, 0.0, None, None
         f64 = wp.float64
         self.x = wp.zeros(n, dtype=f64, device=device)
         self.b = wp.zeros(n, dtype=f64, device=device)
@@ -98,9 +102,7 @@ class JacobiPCG:
         self.p = wp.zeros(n, dtype=f64, device=device)
         self.q = wp.zeros(n, dtype=f64, device=device)
         self.prod = wp.zeros((n, 3), dtype=f64, device=device)
-        self.vectors = K.CGVectors()
-        v = self.vectors
-        v.x, v.b, v.r, v.z, v.p, v.q = self.x, self.b, self.r, self.z, self.p, self.q
+        self.vectors = struct_of(K.CGVectors, x=self.x, b=self.b, r=self.r, z=self.z, p=self.p, q=self.q)
         if path == "native" and capacity > 0:
             self._csr_scratch(capacity)
         self.sc = wp.zeros(8, dtype=f64, device=device)
@@ -159,8 +161,8 @@ class JacobiPCG:
         wp.launch(K.cg_finish, dim=1, inputs=[self.flags], device=dev)
 
     def _check_preconditioner(self) -> None:
-        """SGS is sequential: the native CPU path only (checked again at each solve, since
-        ``path`` and ``preconditioner`` are plain attributes)."""
+        """SGS and the multigrid are sequential: the native CPU path only (checked again at each
+        solve, since ``path`` and ``preconditioner`` are plain attributes)."""
         if self.preconditioner != "jacobi" and self.path != "native":
             raise ValueError(f"the {self.preconditioner!r} preconditioner runs on the native CPU path only "
                              f"(path is {self.path!r})")
@@ -169,12 +171,10 @@ class JacobiPCG:
         """Packed-row (CSR) scratch of the native path, allocated on its first solve."""
         if self._csr is None or self._csr.ccol.size < capacity:
             dev = self.device
-            c = CSRScratch()
-            c.ptr = wp.zeros(self.n + 1, dtype=wp.int32, device=dev)
-            c.mid = wp.zeros(self.n, dtype=wp.int32, device=dev)
-            c.ccol = wp.zeros(capacity, dtype=wp.int32, device=dev)
-            c.cval = wp.zeros(capacity, dtype=wp.float32, device=dev)
-            self._csr = c
+            self._csr = struct_of(CSRScratch, ptr=wp.zeros(self.n + 1, dtype=wp.int32, device=dev),
+                                  mid=wp.zeros(self.n, dtype=wp.int32, device=dev),
+                                  ccol=wp.zeros(capacity, dtype=wp.int32, device=dev),
+                                  cval=wp.zeros(capacity, dtype=wp.float32, device=dev))
             v = self.vectors
             if v.dh is None:
                 v.dh, v.di, v.sv = (wp.zeros(self.n, dtype=wp.float64, device=dev) for _ in range(3))
@@ -188,22 +188,18 @@ class JacobiPCG:
         """The multigrid's scratch (allocated on the first multigrid solve; empty otherwise): ints
         for the groups, cell tables and coarse matrices' columns, reals for their values and
         vectors (kernels/amg_cpu.py; a solve that would need more falls back to Jacobi)."""
-        if self.preconditioner != "multigrid" or getattr(self, "_positions", None) is None:
-            if getattr(self, "_amg_off", None) is None:
-                self._amg_off = AMGScratch()
-                self._amg_off.ints = wp.zeros(1, dtype=wp.int32, device=self.device)
-                self._amg_off.reals = wp.zeros(1, dtype=wp.float64, device=self.device)
-                self._amg_off.xs = wp.zeros(1, dtype=wp.vec3, device=self.device)
-                self._amg_off.cell = 0.0
+        dev = self.device
+        if self.preconditioner != "multigrid" or self._positions is None:
+            if self._amg_off is None:
+                self._amg_off = struct_of(AMGScratch, ints=wp.zeros(1, dtype=wp.int32, device=dev),
+                                          reals=wp.zeros(1, dtype=wp.float64, device=dev),
+                                          xs=wp.zeros(1, dtype=wp.vec3, device=dev), cell=0.0)
             return self._amg_off
-        a = getattr(self, "_amg", None)
-        if a is None:
-            n = self.n
-            a = self._amg = AMGScratch()
-            a.ints = wp.zeros(40 * n + 1024, dtype=wp.int32, device=self.device)
-            a.reals = wp.zeros(32 * n + 1024, dtype=wp.float64, device=self.device)
-        a.xs, a.cell = self._positions, self._cell
-        return a
+        if self._amg is None:
+            self._amg = struct_of(AMGScratch, ints=wp.zeros(40 * self.n + 1024, dtype=wp.int32, device=dev),
+                                  reals=wp.zeros(32 * self.n + 1024, dtype=wp.float64, device=dev))
+        self._amg.xs, self._amg.cell = self._positions, self._cell
+        return self._amg
 
     # -- statistics (host reads) --------------------------------------------
     def stats(self) -> dict[str, float]:
@@ -224,7 +220,7 @@ class JacobiPCG:
         }
 
     def reset_stats(self) -> None:
-        """Zero the counters of :meth:`stats` (total, max, failures, solves)."""
+        """Zero the counters of :meth:`stats` (total, max, failures, solves, multigrid fallbacks)."""
         f = self.flags.numpy()
-        f[4:8] = 0
+        f[K.ITER_SUM:K.NFLAGS] = 0
         self.flags.assign(f)

@@ -37,7 +37,7 @@ from .timestep import check_step, stable_dt, time_scale
 from .smoothing import kernel_alpha, kernel_id, kernel_values, lattice_surface_ratios
 from .threads import RowLauncher, resolve_threads
 from .kernels.counters import FOLD_MAX
-from .kernels.types import PPEMatrix, TankBox, fields, pairs, ppe_matrix, sph_constants
+from .kernels.types import PPEMatrix, TankBox, fields, pairs, ppe_matrix, sph_constants, struct_of
 
 
 log = logging.getLogger(__name__)
@@ -172,8 +172,7 @@ class SolverISPH:
         axes = np.ones(3)
         if model.dim == 2:
             axes[1 if model.tank.plane == "xz" else 0] = 0.0
-        self._box = TankBox()
-        self._box.lo, self._box.hi, self._box.axes = wp.vec3(*lo), wp.vec3(*hi), wp.vec3(*axes)
+        self._box = struct_of(TankBox, lo=wp.vec3(*lo), hi=wp.vec3(*hi), axes=wp.vec3(*axes))
         self.wall_hits = z(wp.int32, 1)
         self.rho_rest = wp.array(model.rest_densities(), dtype=float, device=dev)
         self._layout = State(0, dev)

@@ -60,21 +60,25 @@ long long ti = 0, tr = 0;
 bool amg_ok = precond == 2 && amg.cell > 0.0f;
 auto take_i = [&](long long k) -> long long { long long o = ti; ti += k; if (ti > cap_i) amg_ok = false; return o; };
 auto take_r = [&](long long k) -> long long { long long o = tr; tr += k; if (tr > cap_r) amg_ok = false; return o; };
-// the matrix of level l: (ptr, col, val, diag); level 0 is the packed fine matrix
-auto gs = [&](int l, bool forward) {
-    const int nl = LN[l];
-    const double* Dg = l == 0 ? D : AR + LD[l];
-    const double* Bv = AR + LB[l];
-    double* Xv = AR + LX[l];
+// the matrix of level l: (ptr, col, val, diag); level 0 is the packed fine matrix (float values)
+auto diag_of = [&](int l) -> const double* { return l == 0 ? D : AR + LD[l]; };
+// t less row i's off-diagonal products with Xv, in the row's order
+auto minus_offdiag = [&](int l, int i, double t, const double* Xv) -> double {
     const int* Pp = l == 0 ? RP : AI + LP[l];
     const int* Cc = l == 0 ? CC : AI + LC[l];
+    if (l == 0) { for (int k = Pp[i]; k < Pp[i + 1]; ++k) t -= CV[k] * Xv[Cc[k]]; }
+    else { const double* Vv = AR + LV[l]; for (int k = Pp[i]; k < Pp[i + 1]; ++k) t -= Vv[k] * Xv[Cc[k]]; }
+    return t;
+};
+auto gs = [&](int l, bool forward) {
+    const int nl = LN[l];
+    const double* Dg = diag_of(l);
+    const double* Bv = AR + LB[l];
+    double* Xv = AR + LX[l];
     for (int s = 0; s < nl; ++s) {
         const int i = forward ? s : nl - 1 - s;
         if (Dg[i] <= 0.0) continue;
-        double t = Bv[i];
-        if (l == 0) { for (int k = Pp[i]; k < Pp[i + 1]; ++k) t -= CV[k] * Xv[Cc[k]]; }
-        else { const double* Vv = AR + LV[l]; for (int k = Pp[i]; k < Pp[i + 1]; ++k) t -= Vv[k] * Xv[Cc[k]]; }
-        Xv[i] = t / Dg[i];
+        Xv[i] = minus_offdiag(l, i, Bv[i], Xv) / Dg[i];
     }
 };
 // setup: level 0's groups from the positions, then the coarse levels
@@ -113,7 +117,7 @@ if (amg_ok) {
         const int* ag = AI + LA[l];
         const int* Pp = l == 0 ? RP : AI + LP[l];
         const int* Cc = l == 0 ? CC : AI + LC[l];
-        const double* Dg = l == 0 ? D : AR + LD[l];
+        const double* Dg = diag_of(l);
         const long long start = take_i(nc + 1), members = take_i(nf), mark = take_i(nc), cp = take_i(nc + 1);
         const long long cd = take_r(nc);
         if (!amg_ok) break;
@@ -193,17 +197,10 @@ auto amg_apply = [&]() {
         double* Bc = AR + LB[l + 1]; double* Xc = AR + LX[l + 1];
         for (int g = 0; g < nc; ++g) { Bc[g] = 0.0; Xc[g] = 0.0; }
         gs(l, true);
-        const double* Dg = l == 0 ? D : AR + LD[l];
-        const int* Pp = l == 0 ? RP : AI + LP[l];
-        const int* Cc = l == 0 ? CC : AI + LC[l];
+        const double* Dg = diag_of(l);
         const int* ag = AI + LA[l];
-        for (int i = 0; i < nl; ++i) {
-            if (ag[i] < 0) continue;
-            double t = Bv[i] - Dg[i] * Xv[i];
-            if (l == 0) { for (int k = Pp[i]; k < Pp[i + 1]; ++k) t -= CV[k] * Xv[Cc[k]]; }
-            else { const double* Vv = AR + LV[l]; for (int k = Pp[i]; k < Pp[i + 1]; ++k) t -= Vv[k] * Xv[Cc[k]]; }
-            Bc[ag[i]] += t;
-        }
+        for (int i = 0; i < nl; ++i)
+            if (ag[i] >= 0) Bc[ag[i]] += minus_offdiag(l, i, Bv[i] - Dg[i] * Xv[i], Xv);
     }
     for (int s = 0; s < %(COARSE_SWEEPS)d; ++s) { gs(nlev - 1, true); gs(nlev - 1, false); }
     for (int l = nlev - 2; l >= 0; --l) {

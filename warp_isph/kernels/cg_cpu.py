@@ -34,6 +34,9 @@ instead of a product and two sweeps; x advances by alpha t. The stop tests use
 the residual of the original system, r = C r~ (a product with the lower half),
 so both preconditioners stop by the same rule; the iterates are those of the textbook
 SGS-preconditioned CG in exact arithmetic.
+
+With the multigrid (``precond`` 2, :mod:`warp_isph.kernels.amg_cpu`) the rows are packed as for
+Jacobi and the preconditioning step z = M^-1 r is one V-cycle instead of z = D^-1 r.
 """
 
 import warp as wp

@@ -31,12 +31,21 @@ class SphConstants:
     eta2: float
 
 
+def struct_of(cls, **values):
+    """An instance of the Warp struct ``cls`` with these field values (host side; fields not named
+    keep Warp's defaults: zeros, empty arrays). AttributeError for a name that is not a field."""
+    out = cls()
+    for name, value in values.items():
+        if name not in cls.vars:
+            raise AttributeError(f"{cls.key} has no field {name!r}")
+        setattr(out, name, value)
+    return out
+
+
 def sph_constants(mass: float, rho_ref: float, inv_h: float, alpha: float, kind: int,
                   eta2: float = 0.0) -> SphConstants:
     """A :class:`SphConstants` with these values (host side)."""
-    c = SphConstants()
-    c.mass, c.rho_ref, c.inv_h, c.alpha, c.kind, c.eta2 = mass, rho_ref, inv_h, alpha, int(kind), eta2
-    return c
+    return struct_of(SphConstants, mass=mass, rho_ref=rho_ref, inv_h=inv_h, alpha=alpha, kind=int(kind), eta2=eta2)
 
 
 @wp.struct
@@ -51,9 +60,7 @@ class Fields:
 
 def fields(x: wp.array, v: wp.array, rho: wp.array) -> Fields:
     """A :class:`Fields` over these arrays (host side)."""
-    f = Fields()
-    f.x, f.v, f.rho = x, v, rho
-    return f
+    return struct_of(Fields, x=x, v=v, rho=rho)
 
 
 @wp.struct
@@ -81,9 +88,7 @@ class Pairs:
 
 def pairs(count: wp.array, index: wp.array, n_fluid: int, sph: SphConstants) -> Pairs:
     """A :class:`Pairs` over these neighbour lists (host side)."""
-    pr = Pairs()
-    pr.count, pr.index, pr.n_fluid, pr.sph = count, index, int(n_fluid), sph
-    return pr
+    return struct_of(Pairs, count=count, index=index, n_fluid=int(n_fluid), sph=sph)
 
 
 @wp.struct
@@ -101,9 +106,7 @@ class PPEMatrix:
 
 def ppe_matrix(diag: wp.array, offd: wp.array, count: wp.array, col: wp.array) -> PPEMatrix:
     """A :class:`PPEMatrix` over these arrays (host side)."""
-    a = PPEMatrix()
-    a.diag, a.offd, a.count, a.col = diag, offd, count, col
-    return a
+    return struct_of(PPEMatrix, diag=diag, offd=offd, count=count, col=col)
 
 
 @wp.struct
