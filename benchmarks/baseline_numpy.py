@@ -420,7 +420,7 @@ class BaselineISPH:
 
         M = sp.diags(1.0 / c["diag"])
         # the solver's density stop, dt^2 ||r||_rms < eps over all n rows: ||r|| < sqrt(n) eps / dt^2
-        atol = math.sqrt(self.n) * self.cfg.ppe_density_tolerance / c["dt"] ** 2
+        atol = math.sqrt(self.n) * self.cfg.density_stop("jacobi") / c["dt"] ** 2
         p, info = spla.cg(c["A"], c["b"], x0=c["x0"], rtol=self.tol, atol=atol, maxiter=self.maxiter, M=M,
                           callback=count)
         if self.full_tank:

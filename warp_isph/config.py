@@ -15,7 +15,11 @@ from dataclasses import dataclass
 
 from .errors import CaseError
 
-PRECONDITIONERS = ("jacobi", "sgs", "multigrid")
+PRECONDITIONERS = ("auto", "jacobi", "sgs", "multigrid")
+# the density stop of ``ppe_density_tolerance = None`` by preconditioner [-]: the Jacobi and SGS
+# CGs stop at a density error of 1e-5; the multigrid solves to the relative residual alone
+# (docs/PERFORMANCE.md: at 1e-5 one V-cycle meets the stop and leaves a local error)
+DENSITY_TOLERANCE = {"jacobi": 1.0e-5, "sgs": 1.0e-5, "multigrid": 0.0}
 
 # the allowed ranges of the numeric SolverConfig options (the case file's ``[numerics]`` keys
 # check the same ranges): ``positive`` (> 0), ``low`` (>=), ``high`` (<=), ``below`` (<); ``unit``
@@ -173,24 +177,24 @@ class SolverConfig:
         ppe_tolerance: CG relative residual ||b - A p|| / ||b|| [-].
         ppe_density_tolerance: the CG also stops once the rms density error
             its residual leaves in the step, about dt^2 ||r||_rms, is below this
-            [-] (0 = the relative test alone). Default 1e-5: on the seed case
-            it cuts the CG iterations about fourfold with the period and decay
-            unchanged (the relative 1e-6 alone corresponds to ~1e-8, below
-            float32's density resolution).
+            [-] (0 = the relative test alone). None (default): the
+            preconditioner's (:data:`DENSITY_TOLERANCE`, :meth:`density_stop`):
+            1e-5 with Jacobi and SGS (on the seed case it cuts the Jacobi CG's
+            iterations about fourfold with the period and decay unchanged; the
+            relative 1e-6 alone corresponds to ~1e-8, below float32's density
+            resolution), 0 with the multigrid.
         ppe_max_iterations: CG iteration limit; reaching it counts as a failure.
-        ppe_preconditioner: ``"jacobi"`` (default, every device), ``"sgs"``,
-            symmetric Gauss-Seidel by Eisenstat's trick, CPU only (sequential):
-            2.1-2.3x fewer iterations at 0.8-0.97x the time per solve, or
-            ``"multigrid"``, an aggregation multigrid V-cycle
-            (:mod:`warp_isph.kernels.amg_cpu`), CPU only: 15x / 21x / 20x fewer
-            iterations and 2.4x / 3.5x / 3.7x faster solves at 10 k / 40 k /
-            160 k fluid particles of the dam break (benchmarks/README.md). Its
-            answer at the default density stop is not the Jacobi CG's: one
-            V-cycle often meets the stop and leaves a local error where Jacobi
-            leaves a smooth one (loads' high-frequency noise 2.4x lower, but
-            SPHERIC-10's first impact 0.17 s late); with it set
-            ``ppe_density_tolerance = 0`` (docs/PERFORMANCE.md). The stopping
-            rule is the same for all.
+        ppe_preconditioner: ``"auto"`` (default): the multigrid on the CPU,
+            Jacobi on CUDA (:func:`preconditioner_for`); ``"jacobi"`` (every
+            device); ``"sgs"``, symmetric Gauss-Seidel by Eisenstat's trick,
+            CPU only (sequential): 2.1-2.3x fewer iterations at 0.8-0.97x the
+            time per solve; or ``"multigrid"``, an aggregation multigrid
+            V-cycle (:mod:`warp_isph.kernels.amg_cpu`), CPU only: 15x / 21x /
+            20x fewer iterations and 2.4x / 3.5x / 3.7x faster solves at 10 k /
+            40 k / 160 k fluid particles of the dam break (benchmarks/README.md).
+            Solved to the relative residual alone, the multigrid's step costs
+            about the Jacobi CG's at its density stop at 40 k and less at 160 k,
+            with 2-3x less high-frequency load noise (docs/PERFORMANCE.md).
         cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max [-].
         dt_max: upper bound of the adaptive time step [s].
         side_wall_damping: gamma [1/s] of a linear drag -gamma u (u relative
@@ -217,9 +221,9 @@ class SolverConfig:
 
     scheme: str | None = None
     ppe_tolerance: float = 1.0e-6
-    ppe_density_tolerance: float = 1.0e-5
+    ppe_density_tolerance: float | None = None
     ppe_max_iterations: int = 2000
-    ppe_preconditioner: str = "jacobi"
+    ppe_preconditioner: str = "auto"
     cfl: float = 0.1
     dt_max: float = 1.0e-2
     side_wall_damping: float = 0.0
@@ -236,14 +240,32 @@ class SolverConfig:
         if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 0:
             raise CaseError(f"threads must be a whole number >= 0 (0 = every CPU; got {self.threads!r})")
         for name, rng in OPTION_RANGES.items():
+            if getattr(self, name) is None and name == "ppe_density_tolerance":
+                continue
             problem = range_problem(getattr(self, name), **rng)
             if problem:
                 raise CaseError(f"{name} must be {problem} (got {getattr(self, name)!r})")
+
+    def density_stop(self, preconditioner: str) -> float:
+        """The density tolerance [-] a CG with ``preconditioner`` (a resolved one, not ``"auto"``)
+        stops at: ``ppe_density_tolerance``, or the preconditioner's when it is None."""
+        if self.ppe_density_tolerance is not None:
+            return float(self.ppe_density_tolerance)
+        return DENSITY_TOLERANCE[preconditioner]
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         """Names of the options, in declaration order."""
         return tuple(f.name for f in dataclasses.fields(cls))
+
+
+def preconditioner_for(name: str, is_cpu: bool) -> str:
+    """The preconditioner a solver runs for ``ppe_preconditioner = name`` on a CPU (``is_cpu``) or
+    CUDA device: ``"auto"`` is the multigrid on the CPU and Jacobi on CUDA (the multigrid and SGS
+    are sequential); other names are themselves."""
+    if name == "auto":
+        return "multigrid" if is_cpu else "jacobi"
+    return name
 
 
 CHOICES = {"scheme": tuple(SCHEMES), "ppe_preconditioner": PRECONDITIONERS}

@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
-from .config import NEIGHBOUR_SKIN, SolverConfig, density_weight, relaxation_step, scheme
+from .config import NEIGHBOUR_SKIN, SolverConfig, density_weight, preconditioner_for, relaxation_step, scheme
 from .errors import CaseError
 from .free_surface import surface_thresholds
 from .memory import check_fits
@@ -132,12 +132,14 @@ class SolverISPH:
         if cfg.side_wall_damping > 0.0 and model.dim == 3:
             raise CaseError("side_wall_damping models the front and back walls of a 2D section; a 3D tank "
                             "has its walls: allowed only in 2D (set it to 0)")
-        if cfg.ppe_preconditioner != "jacobi" and not wp.get_device(dev).is_cpu:
+        is_cpu = wp.get_device(dev).is_cpu
+        if cfg.ppe_preconditioner not in ("auto", "jacobi") and not is_cpu:
             raise CaseError(f"ppe_preconditioner = {cfg.ppe_preconditioner!r} is sequential and runs on the CPU "
-                            "only; use 'jacobi' on CUDA")
+                            "only; use 'jacobi' or 'auto' on CUDA")
+        pre = preconditioner_for(cfg.ppe_preconditioner, is_cpu)
         self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations,
-                            density_tolerance=cfg.ppe_density_tolerance, dt=self.dt_scale, capacity=self.ppe.offd.size,
-                            preconditioner=cfg.ppe_preconditioner)
+                            density_tolerance=cfg.density_stop(pre), dt=self.dt_scale, capacity=self.ppe.offd.size,
+                            preconditioner=pre)
         # the multigrid preconditioner groups the rows by their predicted positions, 2 l0 cells first
         self.cg.set_positions(self.x_star, 2.0 * dx)
         normal = np.zeros(3, dtype=np.float32)
