@@ -101,11 +101,13 @@ def _earth_equals_rotated(loads, motion):
 
 def test_sway_case_short_run_earth_columns(tmp_path):
     """The first 0.2 s of sway-sloshing at 15 mm (10 particles across the depth) through
-    run_case: it completes, and the _earth columns are the tank columns turned by R
+    run_case: it completes with the default solve recorded, and the _earth columns are the tank columns turned by R
     (R = I for a pure sway: the two sets must be equal)."""
     case = Case.load("sway-sloshing", ["numerics.spacing=0.015", "numerics.end_time=0.2", "output.report=false"])
     summary = run_case(case, tmp_path, progress=False)
     assert summary["status"] == "completed"
+    # the solve the CPU ran by default: the multigrid, to the relative residual alone
+    assert (summary["ppe_preconditioner"], summary["ppe_density_tolerance"]) == ("multigrid", 0.0)
     loads = read_csv(tmp_path / "loads.csv")
     assert len(loads["time"]) == 21
     for a, b in zip(TANK, EARTH):

@@ -283,6 +283,8 @@ class _Run:
             "simulated_time_s": sim.time,
             "wall_time_s": wall,
             "fluid_particle_steps_per_s": m.n_fluid * sim.steps / wall if wall > 0 else None,
+            "ppe_preconditioner": sim.solver.cg.preconditioner,
+            "ppe_density_tolerance": sim.solver.cg.density_tolerance,
             "ppe_iterations_mean": st["iterations_mean"],
             "ppe_iterations_max": st["iterations_max"],
             "ppe_failures": st["failures"],
