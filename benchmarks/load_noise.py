@@ -67,9 +67,10 @@ def run(preconditioner: str, tolerance: float, t_end: float, interval: float = 0
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--t-end", type=float, default=3.0, help="simulated time of each run [s] (default 3)")
-    p.add_argument("--runs", default="jacobi:1e-5,jacobi:1e-6,jacobi:1e-7,jacobi:0,multigrid:1e-5,multigrid:1e-6",
+    p.add_argument("--runs", default="jacobi:1e-5,jacobi:1e-6,jacobi:1e-7,jacobi:0,multigrid:1e-5,multigrid:1e-6,"
+                                     "multigrid:0",
                    help="PRECONDITIONER:DENSITY_TOLERANCE pairs, comma-separated (default: Jacobi at 1e-5, 1e-6, "
-                        "1e-7 and 0, the multigrid at 1e-5 and 1e-6)")
+                        "1e-7 and 0, the multigrid at 1e-5, 1e-6 and 0: the CPU's default solve)")
     p.add_argument("--json", type=Path, default=RESULTS / "load_noise.json")
     args = p.parse_args(argv)
     quiet_warp()

@@ -193,8 +193,9 @@ class SolverConfig:
             20x fewer iterations and 2.4x / 3.5x / 3.7x faster solves at 10 k /
             40 k / 160 k fluid particles of the dam break (benchmarks/README.md).
             Solved to the relative residual alone, the multigrid's step costs
-            about the Jacobi CG's at its density stop at 40 k and less at 160 k,
-            with 2-3x less high-frequency load noise (docs/PERFORMANCE.md).
+            1.3x / 1.4x / 0.6x the Jacobi CG's at its density stop on the seed
+            case (5 k) / the 40 k / 160 k dam break, with 3.1x less
+            high-frequency noise on the horizontal load (docs/PERFORMANCE.md).
         cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max [-].
         dt_max: upper bound of the adaptive time step [s].
         side_wall_damping: gamma [1/s] of a linear drag -gamma u (u relative
