@@ -69,7 +69,7 @@ def test_default_solve_is_the_multigrid_to_the_relative_residual_on_the_cpu():
     """SolverConfig() runs the multigrid on the CPU, stopped by the relative residual alone (the
     density stop 1e-5 left a local error with it: SPHERIC-10's first impact 0.17 s late), and the
     Jacobi CG at the density stop 1e-5 on CUDA; an explicit tolerance is kept for any
-    preconditioner, and SGS and the multigrid are refused on CUDA by name only."""
+    preconditioner."""
     from warp_isph.config import preconditioner_for
 
     cfg = SolverConfig()

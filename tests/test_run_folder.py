@@ -113,8 +113,9 @@ def test_a_run_of_millions_of_steps_is_warned_about_up_front(tmp_path, caplog, m
 
 
 def test_a_model_too_big_for_memory_is_refused_before_allocating():
-    """The solver's estimate of its arrays is within 25 % of what a small solver holds, and a
-    billion particles are refused with a clear error (not MemoryError)."""
+    """The solver's estimate of its arrays is within 25 % of what a small solver holds, the
+    multigrid's scratch included once it has solved, and a billion particles are refused with a
+    clear error (not MemoryError)."""
     import warp as wp
 
     from warp_isph import ModelBuilder, SolverISPH, Tank
@@ -123,6 +124,11 @@ def test_a_model_too_big_for_memory_is_refused_before_allocating():
     model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
     solver = SolverISPH(model)
     assert solver_bytes(model.n, solver.max_nbrs) == pytest.approx(held_bytes(solver), rel=0.25)
+    state_in, state_out = model.state(), model.state()
+    solver.step(state_in, state_out, model.control(), 1e-4)        # allocates the multigrid's scratch
+    assert solver.cg.preconditioner == "multigrid"
+    # measured 1 % apart here; without the scratch the estimate falls 16 % short
+    assert solver_bytes(model.n, solver.max_nbrs, multigrid=True) == pytest.approx(held_bytes(solver), rel=0.05)
     with pytest.raises(CaseError, match="particles need about .* GB of memory, more than the .* coarser numerics"):
         check_fits(10 ** 9, solver.max_nbrs, wp.get_device("cpu"), 1e-5)
 

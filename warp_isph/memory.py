@@ -11,10 +11,15 @@ BYTES_PER_NEIGHBOUR = 21          # neighbour index, PPE weight, pair buffers, p
 USABLE_FRACTION = 0.9
 
 
-def solver_bytes(n: int, max_neighbours: int) -> int:
+def solver_bytes(n: int, max_neighbours: int, multigrid: bool = False) -> int:
     """Bytes of device arrays a solver of ``n`` particles with neighbour lists ``max_neighbours`` wide
-    holds (measured: 2.3 kB per particle in 2D at 101 slots, 11 kB in 3D at 541)."""
-    return int(n) * (BYTES_PER_PARTICLE + BYTES_PER_NEIGHBOUR * int(max_neighbours))
+    holds (measured: 2.3 kB per particle in 2D at 101 slots, 11 kB in 3D at 541), with the
+    multigrid preconditioner's scratch (416 bytes per particle, allocated at the first solve) when
+    ``multigrid``."""
+    from .kernels.amg_cpu import SCRATCH_BYTES_PER_ROW
+
+    per = BYTES_PER_PARTICLE + BYTES_PER_NEIGHBOUR * int(max_neighbours)
+    return int(n) * (per + (SCRATCH_BYTES_PER_ROW if multigrid else 0))
 
 
 def device_memory(device) -> int | None:
@@ -27,9 +32,10 @@ def device_memory(device) -> int | None:
         return None
 
 
-def check_fits(n: int, max_neighbours: int, device, spacing: float) -> None:
-    """CaseError when the solver's arrays would not fit in ``device``'s memory."""
-    need, have = solver_bytes(n, max_neighbours), device_memory(device)
+def check_fits(n: int, max_neighbours: int, device, spacing: float, multigrid: bool = False) -> None:
+    """CaseError when the solver's arrays (with the multigrid's scratch when ``multigrid``) would
+    not fit in ``device``'s memory."""
+    need, have = solver_bytes(n, max_neighbours, multigrid), device_memory(device)
     if have is not None and need > USABLE_FRACTION * have:
         raise CaseError(f"{n} particles need about {need / 1e9:.3g} GB of memory, more than the "
                         f"{have / 1e9:.3g} GB of {device}; allowed: a coarser numerics.spacing (now {spacing:g} m; "

@@ -7,7 +7,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import cg as K
-from .kernels.amg_cpu import AMGScratch
+from .kernels.amg_cpu import SCRATCH_INTS_PER_ROW, SCRATCH_REALS_PER_ROW, AMGScratch
 from .kernels.cg_cpu import CSRScratch, cg_solve_native
 from .kernels.reduce import sum_partials, sum_rows_partial
 from .kernels.types import PPEMatrix, struct_of
@@ -197,8 +197,9 @@ class JacobiPCG:
                                           xs=wp.zeros(1, dtype=wp.vec3, device=dev), cell=0.0)
             return self._amg_off
         if self._amg is None:
-            self._amg = struct_of(AMGScratch, ints=wp.zeros(40 * self.n + 1024, dtype=wp.int32, device=dev),
-                                  reals=wp.zeros(32 * self.n + 1024, dtype=wp.float64, device=dev))
+            self._amg = struct_of(AMGScratch,
+                                  ints=wp.zeros(SCRATCH_INTS_PER_ROW * self.n + 1024, dtype=wp.int32, device=dev),
+                                  reals=wp.zeros(SCRATCH_REALS_PER_ROW * self.n + 1024, dtype=wp.float64, device=dev))
         self._amg.xs, self._amg.cell = self._positions, self._cell
         return self._amg
 

@@ -76,7 +76,9 @@ class SolverISPH:
         else:
             ball = math.pi * (self.radius / dx) ** 2 if model.dim == 2 else 4.0 / 3.0 * math.pi * (self.radius / dx) ** 3
             self.max_nbrs = int(math.ceil(1.6 * ball)) + 8
-        check_fits(n, self.max_nbrs, dev, dx)
+        is_cpu = wp.get_device(dev).is_cpu
+        pre = preconditioner_for(cfg.ppe_preconditioner, is_cpu)
+        check_fits(n, self.max_nbrs, dev, dx, multigrid=pre == "multigrid")
         nchunks = cfg.reductions or (1 if dev.is_cpu else 1024)
 
         # neighbour grid: cells of the support radius 2h (measured on the seed case at 1 mm: cells
@@ -132,11 +134,9 @@ class SolverISPH:
         if cfg.side_wall_damping > 0.0 and model.dim == 3:
             raise CaseError("side_wall_damping models the front and back walls of a 2D section; a 3D tank "
                             "has its walls: allowed only in 2D (set it to 0)")
-        is_cpu = wp.get_device(dev).is_cpu
         if cfg.ppe_preconditioner not in ("auto", "jacobi") and not is_cpu:
             raise CaseError(f"ppe_preconditioner = {cfg.ppe_preconditioner!r} is sequential and runs on the CPU "
                             "only; use 'jacobi' or 'auto' on CUDA")
-        pre = preconditioner_for(cfg.ppe_preconditioner, is_cpu)
         self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations,
                             density_tolerance=cfg.density_stop(pre), dt=self.dt_scale, capacity=self.ppe.offd.size,
                             preconditioner=pre)

@@ -31,6 +31,11 @@ import warp as wp
 COARSEST = 48
 COARSE_SWEEPS = 8
 MAX_LEVELS = 16
+# the scratch per row (particle): ints (groups, cell tables, coarse columns) and float64 reals
+# (coarse values and vectors); a solve that needs more falls back to Jacobi
+SCRATCH_INTS_PER_ROW = 40
+SCRATCH_REALS_PER_ROW = 32
+SCRATCH_BYTES_PER_ROW = 4 * SCRATCH_INTS_PER_ROW + 8 * SCRATCH_REALS_PER_ROW
 
 
 @wp.struct
