@@ -15,11 +15,12 @@ from dataclasses import dataclass
 
 from .errors import CaseError
 
-PRECONDITIONERS = ("auto", "jacobi", "sgs", "multigrid")
-# the density stop of ``ppe_density_tolerance = None`` by preconditioner [-]: the Jacobi and SGS
-# CGs stop at a density error of 1e-5; the multigrid solves to the relative residual alone
-# (docs/PERFORMANCE.md: at 1e-5 one V-cycle meets the stop and leaves a local error)
+# the preconditioners and the density stop of ``ppe_density_tolerance = None`` with each [-]: the
+# Jacobi and SGS CGs stop at a density error of 1e-5; the multigrid solves to the relative residual
+# alone (docs/PERFORMANCE.md: at 1e-5 one V-cycle meets the stop and leaves a local error)
 DENSITY_TOLERANCE = {"jacobi": 1.0e-5, "sgs": 1.0e-5, "multigrid": 0.0}
+# the ppe_preconditioner choices: "auto" (preconditioner_for) or one of them
+PRECONDITIONERS = ("auto", *DENSITY_TOLERANCE)
 
 # the allowed ranges of the numeric SolverConfig options (the case file's ``[numerics]`` keys
 # check the same ranges): ``positive`` (> 0), ``low`` (>=), ``high`` (<=), ``below`` (<); ``unit``

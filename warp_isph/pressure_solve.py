@@ -114,7 +114,7 @@ class JacobiPCG:
 
     def set_tolerance(self, tolerance: float, max_iterations: int, density_tolerance: float = 0.0) -> None:
         """Set the relative residual tolerance [-], iteration limit and density tolerance [-]."""
-        self.tolerance, self.density_tolerance = float(tolerance), float(density_tolerance)
+        self.density_tolerance = float(density_tolerance)
         sc = self.sc.numpy()
         sc[5] = tolerance * tolerance
         sc[7] = density_tolerance

@@ -76,10 +76,10 @@ class SolverISPH:
         else:
             ball = math.pi * (self.radius / dx) ** 2 if model.dim == 2 else 4.0 / 3.0 * math.pi * (self.radius / dx) ** 3
             self.max_nbrs = int(math.ceil(1.6 * ball)) + 8
-        is_cpu = wp.get_device(dev).is_cpu
+        is_cpu = dev.is_cpu
         pre = preconditioner_for(cfg.ppe_preconditioner, is_cpu)
         check_fits(n, self.max_nbrs, dev, dx, multigrid=pre == "multigrid")
-        nchunks = cfg.reductions or (1 if dev.is_cpu else 1024)
+        nchunks = cfg.reductions or (1 if is_cpu else 1024)
 
         # neighbour grid: cells of the support radius 2h (measured on the seed case at 1 mm: cells
         # of the list's radius 2h + skin, or of half of it, build the list 10-20 % slower)
@@ -134,7 +134,7 @@ class SolverISPH:
         if cfg.side_wall_damping > 0.0 and model.dim == 3:
             raise CaseError("side_wall_damping models the front and back walls of a 2D section; a 3D tank "
                             "has its walls: allowed only in 2D (set it to 0)")
-        if cfg.ppe_preconditioner not in ("auto", "jacobi") and not is_cpu:
+        if pre != "jacobi" and not is_cpu:
             raise CaseError(f"ppe_preconditioner = {cfg.ppe_preconditioner!r} is sequential and runs on the CPU "
                             "only; use 'jacobi' or 'auto' on CUDA")
         self.cg = JacobiPCG(n, nchunks, dev, cfg.ppe_tolerance, cfg.ppe_max_iterations,
