@@ -6,7 +6,10 @@
  * log lines "L <status> <category> <message>" and one result line "R <status> <values...>".
  * fmi2SetReal of inputs is kept here and sent with the next call (fmi2DoStep carries it), and the
  * answers of fmi2ExitInitializationMode and fmi2DoStep carry every Real output, so fmi2GetReal of
- * outputs needs no round trip: one per communication step.
+ * outputs needs no round trip: one per communication step. An answer is polled for up to
+ * WARP_ISPH_FMU_SPIN_US microseconds (default 200; 0: always a blocking read) before the read blocks, and
+ * the worker polls for its next command the same way: a short step (the reduced-order model's) then
+ * costs no scheduler wake-ups; after a longer wait the next read blocks at once.
  * Strings travel percent-encoded, numbers as %.17g. The host never loads libpython: no Python
  * finalisation runs in it, a solver crash stays in the worker (the call then returns fmi2Fatal),
  * and every status is the worker's (fmi2Error for bad parameters at initialisation, for an
@@ -47,7 +50,10 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     signal(SIGPIPE, SIG_IGN);
     c->pid = pid;
     c->to = fdopen(in[1], "w");
-    c->from = fdopen(out[0], "r");
+    c->from = out[0];
+    const char *spin = getenv("WARP_ISPH_FMU_SPIN_US");
+    c->spin_ns = 1000L * (spin && *spin ? atol(spin) : 200);
+    c->spin = c->spin_ns > 0;
     fprintf(c->to, "I "); encode(c->to, c->name); fputc(' ', c->to); encode(c->to, guid ? guid : "");
     fmi2Status st = send_raw(c, " %d", loggingOn ? 1 : 0);
     if (st > fmi2Warning) {
@@ -67,10 +73,10 @@ void fmi2FreeInstance(fmi2Component comp) {
     Inst *c = comp;
     if (!c) return;
     if (!c->dead) { flush(c); fputs("Q\n", c->to); fflush(c->to); }
-    fclose(c->to); fclose(c->from);
+    fclose(c->to); close(c->from);
     int status; waitpid(c->pid, &status, 0);
     for (size_t i = 0; i < c->nstrings; i++) free(c->strings[i]);
-    free(c->strings); free(c->line); free(c->blob);
+    free(c->strings); free(c->line); free(c->rbuf); free(c->blob);
     free(c->in_vr); free(c->out_vr); free(c->out_val); free(c->pend_vr); free(c->pend_val);
     free(c);
 }

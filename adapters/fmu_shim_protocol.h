@@ -7,6 +7,7 @@
 #define WARP_ISPH_FMU_SHIM_PROTOCOL_H
 
 #include <errno.h>
+#include <poll.h>
 #include <signal.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -15,13 +16,19 @@
 #include <string.h>
 #include <sys/types.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "fmi2_shim.h"
 
 typedef struct {
     pid_t pid;
-    FILE *to, *from;
+    FILE *to;
+    int from;          /* the worker's stdout, read through rbuf */
+    char *rbuf;
+    size_t rlen, rpos, rcap;
+    long spin_ns;      /* how long to poll for an answer before blocking (WARP_ISPH_FMU_SPIN_US) */
+    int spin;          /* 0 after an answer that took longer than spin_ns: block at once next time */
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
     char name[256];
@@ -73,16 +80,52 @@ static void log_to_host(Inst *c, int status, const char *cat, const char *msg) {
     free(fmt);
 }
 
+static long now_ns(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (long)t.tv_sec * 1000000000L + t.tv_nsec;
+}
+
+/* The next line of the worker's output into c->line (without its newline); its length, or -1 at
+   the end of the output. A short answer (a reduced-order model's step) is polled for up to
+   spin_ns before the read blocks, which saves the two scheduler wake-ups of a blocking pipe read;
+   after an answer that took longer, the next read blocks at once (a long step costs no polling). */
+static ssize_t read_line(Inst *c) {
+    long start = -1;
+    for (;;) {
+        char *nl = c->rlen > c->rpos ? memchr(c->rbuf + c->rpos, '\n', c->rlen - c->rpos) : NULL;
+        if (nl) {
+            size_t n = (size_t)(nl - (c->rbuf + c->rpos));
+            if (n + 1 > c->cap) { c->cap = 2 * (n + 1); c->line = realloc(c->line, c->cap); }
+            memcpy(c->line, c->rbuf + c->rpos, n);
+            c->line[n] = 0;
+            c->rpos += n + 1;
+            if (start >= 0 && c->spin_ns > 0) c->spin = now_ns() - start <= c->spin_ns;
+            return (ssize_t)n;
+        }
+        if (c->rpos) { memmove(c->rbuf, c->rbuf + c->rpos, c->rlen - c->rpos); c->rlen -= c->rpos; c->rpos = 0; }
+        if (c->rlen + 4096 > c->rcap) { c->rcap = 2 * c->rcap + 65536; c->rbuf = realloc(c->rbuf, c->rcap); }
+        if (start < 0) start = now_ns();
+        if (c->spin) {
+            struct pollfd q = {c->from, POLLIN, 0};
+            while (poll(&q, 1, 0) == 0 && now_ns() - start < c->spin_ns) {}
+        }
+        ssize_t got = read(c->from, c->rbuf + c->rlen, c->rcap - c->rlen);
+        if (got < 0 && errno == EINTR) continue;
+        if (got <= 0) return -1;
+        c->rlen += (size_t)got;
+    }
+}
+
 /* Reads the worker's answer: forwards its log lines, keeps the result line; returns its status. */
 static fmi2Status answer(Inst *c) {
     for (;;) {
-        ssize_t n = getline(&c->line, &c->cap, c->from);
-        if (n <= 0) {
+        ssize_t n = read_line(c);
+        if (n < 0) {
             c->dead = 1;
             log_to_host(c, fmi2Fatal, "logStatusFatal", "the warp_isph worker process ended (see its stderr)");
             return fmi2Fatal;
         }
-        if (c->line[n - 1] == '\n') c->line[--n] = 0;
         if (c->line[0] == 'L') {
             int st = 0; char cat[128] = {0}; int off = 0;
             if (sscanf(c->line, "L %d %127s %n", &st, cat, &off) >= 2) {

@@ -327,15 +327,17 @@ def step_inputs(slave, model, current_time: float, step_size: float, refused: tu
     """Set the slave's inputs on ``model`` (a co-simulation object: ``set_inputs``, ``do_step``)
     and step it from ``current_time`` by ``step_size`` [s]. False, logged to the host, where there
     is no model (fmi2Error) or it refuses the step with one of ``refused`` (fmi2Discard)."""
-    from pythonfmu.enums import Fmi2Status
-
     if model is None:
+        from pythonfmu.enums import Fmi2Status
+
         slave.log(f"cannot step: {slave._error or 'not initialized'}", Fmi2Status.error)
         return False
     try:
         model.set_inputs(slave._in)
         model.do_step(current_time, step_size)
     except refused as exc:
+        from pythonfmu.enums import Fmi2Status
+
         slave.log(f"step t = {current_time:.9g} s refused: {exc}", Fmi2Status.discard)
         return False
     return True

@@ -13,8 +13,10 @@ an output, bad state bytes. The host process never runs Python.
 from __future__ import annotations
 
 import importlib.util
-import math
+import os
+import select
 import sys
+import time
 import traceback
 from pathlib import Path
 
@@ -45,8 +47,7 @@ def _dec(s: str) -> str:
 
 
 def _num(v) -> str:
-    return repr(float(v)) if math.isfinite(float(v)) else ("nan" if math.isnan(float(v)) else
-                                                          ("inf" if float(v) > 0 else "-inf"))
+    return repr(float(v))        # shortest round trip; 'nan', 'inf', '-inf' as the binary's strtod reads them
 
 
 class Worker:
@@ -60,6 +61,8 @@ class Worker:
         self.last_step = OK
         self.inputs: list[int] = []
         self.outputs: list[int] = []
+        self._setters: dict = {}
+        self._getters: list = []
 
     def _slave_class(self):
         sys.path.insert(0, str(self.resources))
@@ -115,6 +118,8 @@ class Worker:
             reals = [(vr, v) for vr, v in self.slave.vars.items() if isinstance(v, Real)]
             self.inputs = [vr for vr, v in reals if v.causality == Fmi2Causality.input and v.setter is not None]
             self.outputs = [vr for vr, v in reals if v.causality == Fmi2Causality.output]
+            self._setters = {vr: self.slave.vars[vr].setter for vr in self.inputs}   # the step's fast path
+            self._getters = [self.slave.vars[vr].getter for vr in self.outputs]
             self.reply(OK, [str(len(self.inputs)), *map(str, self.inputs), str(len(self.outputs)),
                             *map(str, self.outputs)])
         elif cmd == "G":
@@ -138,8 +143,9 @@ class Worker:
             self.reply(ERROR)
         elif cmd == "D":                     # t h noSetPrior, then the inputs set since the last call
             n = int(args[3])
-            if n:
-                s.set_real([int(v) for v in args[4:4 + n]], [float(v) for v in args[4 + n:4 + 2 * n]])
+            setters = self._setters          # the binary sends only the Real inputs it listed at "I"
+            for vr, value in zip(args[4:4 + n], args[4 + n:4 + 2 * n]):
+                setters[int(vr)](float(value))
             ok = s.do_step(float(args[0]), float(args[1]))
             self.last_step = OK if ok or ok is None else DISCARD
             self.reply(self.last_step, self._outputs())
@@ -191,7 +197,7 @@ class Worker:
 
     def _outputs(self) -> list[str]:
         """The Real outputs' values (the shim answers fmi2GetReal of outputs from them)."""
-        return [_num(v) for v in self.slave.get_real(self.outputs)]
+        return [repr(float(get())) for get in self._getters]     # as _num
 
     def _check_vrs(self, vrs: list[int], settable: bool = False) -> None:
         from pythonfmu import Fmi2Causality
@@ -219,12 +225,48 @@ def _log_fields(item) -> tuple[int, str | None, str]:
     return status, category, msg
 
 
+def _spin_seconds() -> float:
+    """How long to poll for the next command before a blocking read [s] (``WARP_ISPH_FMU_SPIN_US``,
+    default 200 µs, as the binary's wait for an answer)."""
+    raw = os.environ.get("WARP_ISPH_FMU_SPIN_US", "").strip()
+    try:
+        return max(0.0, float(raw)) * 1e-6 if raw else 200e-6
+    except ValueError:
+        return 200e-6
+
+
+def commands(fd: int, spin_s: float):
+    """The lines arriving on ``fd`` (str, newline kept) until its end. A command that follows the
+    last answer within ``spin_s`` [s] is polled for instead of waited on in a blocking read (two
+    scheduler wake-ups less per call: a reduced-order model's step costs tens of microseconds);
+    after a longer pause the next read blocks at once (a slow master costs no polling)."""
+    buf, spin = b"", spin_s > 0.0
+    while True:
+        nl = buf.find(b"\n")
+        if nl >= 0:
+            line, buf = buf[:nl + 1], buf[nl + 1:]
+            yield line.decode("utf-8", "replace")
+            continue
+        start = time.perf_counter()
+        if spin:
+            while not select.select([fd], [], [], 0)[0] and time.perf_counter() - start < spin_s:
+                pass
+        chunk = os.read(fd, 1 << 16)
+        if not chunk:
+            if buf:
+                yield buf.decode("utf-8", "replace")
+            return
+        if spin_s > 0.0:
+            spin = time.perf_counter() - start <= spin_s
+        buf += chunk
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     out = sys.stdout
     sys.stdout = sys.stderr          # anything the model prints goes to stderr, not into the protocol
     worker = Worker(Path(argv[0]), out)
-    for line in sys.stdin:
+    for line in commands(sys.stdin.fileno(), _spin_seconds()):
         try:
             if not worker.handle(line):
                 break

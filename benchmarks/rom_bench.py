@@ -6,7 +6,8 @@ inputs, ``do_step``, ``get_outputs``) and the FMU of :func:`warp_isph.adapters.r
 under fmpy's ``FMU2Slave`` (``setReal`` of 3 inputs, ``doStep``, ``getReal`` of all 9 outputs), with
 the worker-process binary (the default) and with pythonfmu's in-process one.
 
-Usage: ``python benchmarks/rom_bench.py [--steps 5000] [--step 0.01]``; writes ``benchmarks/results/rom.json``.
+Usage: ``python benchmarks/rom_bench.py [--steps 5000] [--step 0.01] [--repeats 5]`` (the runs
+interleaved, the best and the median reported); writes ``benchmarks/results/rom.json``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=5000)
     p.add_argument("--step", type=float, default=0.01)
+    p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--json", type=Path, default=RESULTS / "rom.json")
     args = p.parse_args(argv)
     from fmpy import extract, read_model_description
@@ -42,25 +44,35 @@ def main(argv=None) -> int:
     w = 2.0 * math.pi / 0.4
     rom = TankROM(spec)
     rom.setup(0.0)
-    t0 = time.perf_counter()
-    for k in range(n):
-        t = k * dt
-        rom.set_inputs({"roll": 0.02 * math.sin(w * t), "roll_vel": 0.02 * w * math.cos(w * t),
-                        "roll_acc": -0.02 * w * w * math.sin(w * t)})
-        rom.do_step(t, dt)
-        rom.get_outputs()
-    python_us = 1e6 * (time.perf_counter() - t0) / n
-    fmu_us = {}
-    for binary in ("worker", "pythonfmu"):
-        os.environ["WARP_ISPH_FMU_BINARY"] = binary
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "rom.json"
-            path.write_text(json.dumps({"format": ROM_FORMAT, "case": "seed tank, linear theory", **spec.__dict__}))
-            fmu = build_rom_fmu(path, Path(tmp) / "tank_rom.fmu")
+
+    def inputs(t):
+        return [0.02 * math.sin(w * t), 0.02 * w * math.cos(w * t), -0.02 * w * w * math.sin(w * t)]
+
+    def python_run() -> float:
+        rom.setup(0.0)
+        t0 = time.perf_counter()
+        for k in range(n):
+            rom.set_inputs(dict(zip(("roll", "roll_vel", "roll_acc"), inputs(k * dt))))
+            rom.do_step(k * dt, dt)
+            rom.get_outputs()
+        return 1e6 * (time.perf_counter() - t0) / n
+
+    slaves = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rom.json"
+        path.write_text(json.dumps({"format": ROM_FORMAT, "case": "seed tank, linear theory", **spec.__dict__}))
+        for binary in ("worker", "pythonfmu"):
+            os.environ["WARP_ISPH_FMU_BINARY"] = binary
+            fmu = build_rom_fmu(path, Path(tmp) / f"tank_rom_{binary}.fmu")
             md = read_model_description(str(fmu))
             vr = {v.name: v.valueReference for v in md.modelVariables}
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="rom")
+            slaves[binary] = (md, extract(str(fmu)), vr)
+        os.environ.pop("WARP_ISPH_FMU_BINARY", None)
+
+        def fmu_run(binary) -> float:
+            md, unzipped, vr = slaves[binary]
+            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName="rom")
             slave.instantiate()
             slave.setupExperiment(startTime=0.0)
             slave.enterInitializationMode()
@@ -69,22 +81,28 @@ def main(argv=None) -> int:
             outs = [vr[n_] for n_ in ("fx", "fy", "fz", "mx", "my", "mz", "cog_x", "cog_y", "cog_z")]
             t0 = time.perf_counter()
             for k in range(n):
-                t = k * dt
-                slave.setReal(ins, [0.02 * math.sin(w * t), 0.02 * w * math.cos(w * t),
-                                    -0.02 * w * w * math.sin(w * t)])
-                slave.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+                slave.setReal(ins, inputs(k * dt))
+                slave.doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
                 slave.getReal(outs)
-            fmu_us[binary] = 1e6 * (time.perf_counter() - t0) / n
+            us = 1e6 * (time.perf_counter() - t0) / n
             slave.terminate()
             slave.freeInstance()
-    os.environ.pop("WARP_ISPH_FMU_BINARY", None)
-    result = {"commit": commit(), "steps": n, "step_s": dt, "modes": 3,
-              "us_per_step": {"python_TankROM": python_us, "fmu_under_fmpy_worker_binary": fmu_us["worker"],
-                              "fmu_under_fmpy_pythonfmu_binary": fmu_us["pythonfmu"]},
+            return us
+
+        runs = {"python_TankROM": [], "fmu_under_fmpy_worker_binary": [], "fmu_under_fmpy_pythonfmu_binary": []}
+        for _ in range(args.repeats):            # interleaved: the machine's speed drifts between runs
+            runs["python_TankROM"].append(python_run())
+            runs["fmu_under_fmpy_worker_binary"].append(fmu_run("worker"))
+            runs["fmu_under_fmpy_pythonfmu_binary"].append(fmu_run("pythonfmu"))
+    best = {k: min(v) for k, v in runs.items()}
+    median = {k: float(sorted(v)[len(v) // 2]) for k, v in runs.items()}
+    result = {"commit": commit(), "steps": n, "step_s": dt, "modes": 3, "repeats": args.repeats,
+              "us_per_step": best, "us_per_step_median": median, "us_per_step_runs": runs,
               "note": "per step: setReal of 3 inputs, doStep, getReal of 9 outputs; the worker binary makes "
-                      "each call a pipe round trip to the model's process"}
-    print(f"TankROM {python_us:.1f} us per step; FMU under fmpy: worker binary {fmu_us['worker']:.1f} us, "
-          f"pythonfmu binary {fmu_us['pythonfmu']:.1f} us per step")
+                      "each step one pipe round trip to the model's process (polled for up to "
+                      "WARP_ISPH_FMU_SPIN_US, 200 us); us_per_step: the best of the repeats, as timeit reports"}
+    for k in runs:
+        print(f"{k}: best {best[k]:.1f} us per step, median {median[k]:.1f} (runs {', '.join(f'{x:.1f}' for x in runs[k])})")
     write_json(args.json, result)
     return 0
 

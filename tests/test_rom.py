@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import subprocess
 import sys
 import textwrap
@@ -118,7 +119,9 @@ def test_rom_state_round_trip_and_bad_input():
         rom.deserialize_state(b"junk")
 
 
-def test_rom_fmu_runs_without_warp_and_equals_the_python_rom(tmp_path):
+@pytest.mark.parametrize("spin_us", [None, "0"])
+def test_rom_fmu_runs_without_warp_and_equals_the_python_rom(tmp_path, spin_us):
+    """The worker binary's answers polled for (the default) or read blocking (spin 0): the same."""
     pytest.importorskip("pythonfmu")
     pytest.importorskip("fmpy")
     from fmpy.validation import validate_fmu
@@ -141,7 +144,10 @@ def test_rom_fmu_runs_without_warp_and_equals_the_python_rom(tmp_path):
                            output=["fy", "mx"])
         print(json.dumps({{"warp": "warp" in sys.modules, "fy": res["fy"].tolist()}}))
     """)
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    env = {k: v for k, v in os.environ.items() if k != "WARP_ISPH_FMU_SPIN_US"}
+    if spin_us is not None:
+        env["WARP_ISPH_FMU_SPIN_US"] = spin_us
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["warp"] is False

@@ -39,6 +39,11 @@ _INPUT_INDEX = {name: i for i, name in enumerate(MOTION_INPUTS)}
 def set_named_inputs(current: np.ndarray, values) -> np.ndarray:
     """A copy of ``current`` (the 18 :data:`MOTION_INPUTS` values) with ``values`` (name -> value)
     set; ValueError, changing nothing, for an unknown name or a non-finite value."""
+    return np.array(named_inputs(current, values))
+
+
+def named_inputs(current, values) -> list[float]:
+    """:func:`set_named_inputs` as a list of floats (no array: the reduced-order model's step)."""
     new = [float(c) for c in current]
     for name, value in values.items():
         i = _INPUT_INDEX.get(name)
@@ -48,7 +53,7 @@ def set_named_inputs(current: np.ndarray, values) -> np.ndarray:
         if not math.isfinite(v):
             raise ValueError(f"input {name} = {v} is not finite")
         new[i] = v
-    return np.array(new)
+    return new
 
 _SNAME_POSE = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 _SNAME_VEC = np.array([1.0, -1.0, -1.0])

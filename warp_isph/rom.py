@@ -39,7 +39,7 @@ from typing import Mapping
 import numpy as np
 
 from .errors import CaseError
-from .kinematics import DOFS, set_named_inputs
+from .kinematics import DOFS, named_inputs
 
 ROM_FORMAT = "warp_isph rom/1"
 INPUT_NAMES: tuple[str, ...] = DOFS + tuple(f"{d}_vel" for d in DOFS) + tuple(f"{d}_acc" for d in DOFS)
@@ -132,11 +132,14 @@ class TankROM:
         self.zeta = np.array([m.get("damping_ratio", 0.0) for m in s.modes])
         self.h = np.array([m["height"] for m in s.modes])
         self._m, self._w, self._zeta, self._h = (list(map(float, a)) for a in (self.m, self.w, self.zeta, self.h))
+        self._ref, self._pivot = tuple(map(float, self.ref)), tuple(map(float, self.pivot))
+        self._rigid = (float(s.rigid_mass), float(s.rigid_height), 0.0, 0.0)
+        self._g, self._ml = float(s.gravity), float(s.liquid_mass)
         self._props: dict[float, list[tuple]] = {}
         self._last_dt, self._last_props = None, None
         self._x = [0.0] * len(self._m)                 # modal displacements [m]
         self._v = [0.0] * len(self._m)                 # and velocities [m/s]
-        self._inputs = np.zeros(len(INPUT_NAMES))
+        self._inputs = [0.0] * len(INPUT_NAMES)      # plain floats (a step costs microseconds)
         self.time: float | None = None
         self._static = self.loads(self.frame([0.0] * 6, [0.0] * 6, [0.0] * 6), self._x, self._v)
         self._outputs: dict[str, float] = {}
@@ -156,9 +159,9 @@ class TankROM:
         wd = (fa - st * pa - ct * td * pd,
               cf * ta + ct * sf * pa - sf * fd * td + (-st * td * sf + ct * cf * fd) * pd,
               -sf * ta + ct * cf * pa - cf * fd * td + (-st * td * cf - ct * sf * fd) * pd)
-        g = self.spec.gravity
+        g = self._g
         gt = [-g * r[2][0], -g * r[2][1], -g * r[2][2]]
-        p = self.pivot
+        p = self._pivot
         a = [r[0][i] * acc[0] + r[1][i] * acc[1] + r[2][i] * acc[2] for i in range(3)]      # R^T T''
         wp = _cross(w, p)
         for i, (x, y) in enumerate(zip(_cross(wd, p), _cross(w, wp))):
@@ -189,38 +192,44 @@ class TankROM:
         self._last_dt, self._last_props = dt, self._props[key]
         return self._last_props
 
-    def loads(self, frame, x: list[float], v: list[float]) -> list[float]:
+    def loads(self, frame, x: list[float], v: list[float], forcing: list[float] | None = None) -> list[float]:
         """fx, fy, fz [N], mx, my, mz [N m] about the reference point (tank axes), cog_x..z [m] for
-        the frame (:meth:`frame`) and the modal displacements ``x`` [m] and velocities ``v`` [m/s]."""
+        the frame (:meth:`frame`) and the modal displacements ``x`` [m] and velocities ``v`` [m/s]
+        (``forcing``: the frame's :meth:`_forcing`, where the caller has it)."""
         s = self.spec
         gt, a, wd = frame
         ax = s.axis
         bx, by, bz = gt[0] - a[0], gt[1] - a[1], gt[2] - a[2]      # the body force at z = 0 ...
         sx, sy = -wd[1], wd[0]                                     # ... and its change per metre of z
-        rx, ry, rz = (float(c) for c in self.ref)
+        rx, ry, rz = self._ref
         # the rigid part, then each mode: a mass at (0, 0, h) (+ x along the axis), its force
         # m (body force - x'' e); moments about the reference point (plain floats: microseconds)
-        items = [(s.rigid_mass, s.rigid_height, 0.0, 0.0)]
-        for mn, hn, wn, zn, fn, xn, vn in zip(self._m, self._h, self._w, self._zeta, self._forcing(frame), x, v):
+        items = [self._rigid]
+        for mn, hn, wn, zn, fn, xn, vn in zip(self._m, self._h, self._w, self._zeta,
+                                                  forcing or self._forcing(frame), x, v):
             items.append((mn, hn, xn, fn - 2.0 * zn * wn * vn - wn * wn * xn))
-        F = [0.0, 0.0, 0.0]
-        M = [0.0, 0.0, 0.0]
-        cog = [0.0, 0.0, 0.0]
+        fx_, fy_, fz_, mx_, my_, mz_, c0, c1, c2 = (0.0,) * 9
+        along_x = ax == 0
         for m, hgt, xn, xdd in items:
-            f = [m * (bx + sx * hgt), m * (by + sy * hgt), m * bz]
-            f[ax] -= m * xdd
-            p = [-rx, -ry, hgt - rz]
-            p[ax] += xn
-            F[0] += f[0]
-            F[1] += f[1]
-            F[2] += f[2]
-            M[0] += p[1] * f[2] - p[2] * f[1]
-            M[1] += p[2] * f[0] - p[0] * f[2]
-            M[2] += p[0] * f[1] - p[1] * f[0]
-            cog[ax] += m * xn
-            cog[2] += m * hgt
-        ml = s.liquid_mass
-        return [*F, *M, cog[0] / ml, cog[1] / ml, cog[2] / ml]
+            fx, fy, fz = m * (bx + sx * hgt), m * (by + sy * hgt), m * bz
+            px, py, pz = -rx, -ry, hgt - rz
+            if along_x:
+                fx -= m * xdd
+                px += xn
+                c0 += m * xn
+            else:
+                fy -= m * xdd
+                py += xn
+                c1 += m * xn
+            fx_ += fx
+            fy_ += fy
+            fz_ += fz
+            mx_ += py * fz - pz * fy
+            my_ += pz * fx - px * fz
+            mz_ += px * fy - py * fx
+            c2 += m * hgt
+        ml = self._ml
+        return [fx_, fy_, fz_, mx_, my_, mz_, c0 / ml, c1 / ml, c2 / ml]
 
     # -- co-simulation interface ---------------------------------------------------
     def setup(self, start_time: float = 0.0) -> None:
@@ -232,7 +241,7 @@ class TankROM:
 
     def set_inputs(self, values: Mapping[str, float]) -> None:
         """Inputs by name (:data:`INPUT_NAMES`, in the chosen axes); ValueError for an unknown name or NaN."""
-        self._inputs = set_named_inputs(self._inputs, values)
+        self._inputs = named_inputs(self._inputs, values)
 
     def get_inputs(self) -> dict[str, float]:
         """The held inputs by name."""
@@ -249,12 +258,13 @@ class TankROM:
             raise ValueError(f"do_step at t = {current_time!r} s, but the tank is at t = {self.time!r} s")
         frame = self.frame(*self._motion())
         x, v = self._x, self._v
-        for n, (fn, wn, (a11, a12, a21, a22)) in enumerate(zip(self._forcing(frame), self._w, self._propagator(h))):
+        forcing = self._forcing(frame)
+        for n, (fn, wn, (a11, a12, a21, a22)) in enumerate(zip(forcing, self._w, self._propagator(h))):
             xp = fn / (wn * wn)                     # the particular (static) solution
             dx, dv = x[n] - xp, v[n]
             x[n], v[n] = xp + a11 * dx + a12 * dv, a21 * dx + a22 * dv
         self.time = float(current_time) + h
-        self._outputs = self._pack(self.loads(frame, x, v))
+        self._outputs = self._pack(self.loads(frame, x, v, forcing))
 
     def get_outputs(self) -> dict[str, float]:
         """Outputs by name (:data:`OUTPUT_NAMES`)."""
@@ -264,7 +274,7 @@ class TankROM:
 
     def get_state(self) -> dict:
         """Everything the next steps depend on (a dict of copies)."""
-        return {"time": self.time, "x": np.array([self._x, self._v]), "inputs": self._inputs.copy(),
+        return {"time": self.time, "x": np.array([self._x, self._v]), "inputs": np.array(self._inputs),
                 "outputs": dict(self._outputs)}
 
     def set_state(self, state: Mapping) -> None:
@@ -274,7 +284,7 @@ class TankROM:
             raise ValueError(f"a state of shape {x.shape} does not fit this ROM ({len(self._m)} modes)")
         self.time = state["time"]
         self._x, self._v = [float(c) for c in x[0]], [float(c) for c in x[1]]
-        self._inputs = np.asarray(state["inputs"], dtype=np.float64).copy()
+        self._inputs = [float(c) for c in np.asarray(state["inputs"], dtype=np.float64)]
         self._outputs = dict(state["outputs"])
 
     def serialize_state(self) -> bytes:
@@ -299,7 +309,7 @@ class TankROM:
 
     # -- helpers ----------------------------------------------------------------------
     def _motion(self) -> tuple[list, list, list]:
-        u = [float(c) for c in self._inputs]
+        u = self._inputs
         pose, vel, acc = u[0:6], u[6:12], u[12:18]
         if self.axes == "sname":
             pose, vel, acc = ([r[k] * _SNAME_POSE[k] for k in range(6)] for r in (pose, vel, acc))
