@@ -2,18 +2,21 @@
 
 Runs the seed case in 2D (2 mm, 0.4 s) and extruded to 3D (0.02 m in y, 4 mm, 0.3 s) with
 ``--usd --usd-surface``, imports each stage into Blender with ``examples/blender/import_stage.py``
-(the ``bpy`` module: ``pip install "bpy>=4.4,<5"`` for Python 3.11; a large download, so not a
-CI test), renders its last frame with Cycles and checks: the objects Blender made (the fluid's
+(the ``bpy`` module: ``pip install "bpy>=4.4"`` for Python 3.11, checked with 4.5 and 5.0; a large
+download, so not a CI test; ``--python`` names an interpreter that has it, e.g. a separate
+environment, while the runs use this one), renders its last frame with Cycles and checks: the objects Blender made (the fluid's
 point cloud with its pressure colours and a material, the free-surface mesh, the tank shell, no
 wall particles), the frame count and playback (24 fps, a Blender second a simulated second),
 and the picture (colour present, the liquid visible: viridis pixels on at least 2 % of it).
-Writes validation/results/blender.json and the frames to docs/blender_2d.png, docs/blender_3d.png.
+Writes validation/results/blender.json and the frames to docs/blender_2d.png, docs/blender_3d.png
+(with ``--name N``: validation/results/blender_N.json and docs/blender_N_2d.png, ...).
 
-    python validation/blender_check.py
+    python validation/blender_check.py [--python PYTHON_WITH_BPY] [--name N]
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -45,15 +48,15 @@ def picture(png) -> dict:
     return {"coloured_fraction": float(coloured.mean()), "viridis_fraction": float(viridis.mean())}
 
 
-def one(name: str, sets: list[str]) -> dict:
+def one(name: str, sets: list[str], python: str = sys.executable, tag: str = "") -> dict:
     out = common.ROOT / "runs" / "validation" / f"blender-{name}"
     stage = out / "animation.usdc"
     argv = ["run", "cosine-sloshing", *[a for s in sets + ["output.report=false"] for a in ("--set", s)],
             "--no-movie", "--usd", str(stage), "--usd-surface", "--out", str(out), "--no-progress", "--overwrite"]
     assert cli.main(argv) == 0
-    png = common.ROOT / "docs" / f"blender_{name}.png"
+    png = common.ROOT / "docs" / f"blender_{tag}{name}.png"
     report = out / "blender.json"
-    proc = subprocess.run([sys.executable, str(HELPER), str(stage), "--png", str(png), "--report", str(report)],
+    proc = subprocess.run([python, str(HELPER), str(stage), "--png", str(png), "--report", str(report)],
                           capture_output=True, text=True, timeout=900)
     if proc.returncode:
         raise SystemExit(f"error: the Blender import failed ({proc.stderr.strip()[-400:]})")
@@ -65,7 +68,8 @@ def one(name: str, sets: list[str]) -> dict:
     checks = {
         "fluid_point_cloud_with_pressure_colours": fluid.get("type") == "POINTCLOUD"
         and {"pressure", "displayColor"} <= set(fluid.get("attributes", [])) and bool(fluid.get("materials")),
-        "free_surface_mesh": objs.get("FreeSurface", {}).get("type") == "MESH",
+        "free_surface_mesh_with_elevation_colours": objs.get("FreeSurface", {}).get("type") == "MESH"
+        and "displayColor" in objs.get("FreeSurface", {}).get("attributes", []),
         "tank_shell": objs.get("Surface", {}).get("type") == "MESH",
         "no_wall_particles": "Particles" not in objs,
         "plays_24_fps_in_real_time": rep["fps"] == 24 and rep["frame_map"][1] == 24
@@ -80,14 +84,20 @@ def one(name: str, sets: list[str]) -> dict:
             "png": str(png.relative_to(common.ROOT))}
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--python", default=sys.executable, help="the Python interpreter with bpy (default: this one)")
+    p.add_argument("--name", default="", help="suffix of the result and picture names (e.g. the Blender version)")
+    args = p.parse_args(argv)
     try:
-        subprocess.run([sys.executable, "-c", "import bpy"], check=True, capture_output=True, timeout=300)
-    except subprocess.CalledProcessError:
-        raise SystemExit('error: bpy is not installed (pip install "bpy>=4.4,<5" for Python 3.11)') from None
-    runs = {name: one(name, sets) for name, sets in CASES.items()}
+        subprocess.run([args.python, "-c", "import bpy, pxr"], check=True, capture_output=True, timeout=300)
+    except (OSError, subprocess.CalledProcessError):
+        raise SystemExit(f'error: {args.python} cannot import bpy and pxr (pip install "bpy>=4.4" usd-core '
+                         'for Python 3.11)') from None
+    tag = f"{args.name}_" if args.name else ""
+    runs = {name: one(name, sets, args.python, tag) for name, sets in CASES.items()}
     passed = all(all(r["checks"].values()) for r in runs.values())
-    common.write_result("blender", {"frames": "stages in the tank frame, z up; Blender's import of them", "runs": runs,
+    common.write_result(f"blender_{args.name}" if args.name else "blender", {"frames": "stages in the tank frame, z up; Blender's import of them", "runs": runs,
                                     "passed": passed})
     for name, r in runs.items():
         print(name, r["checks"])

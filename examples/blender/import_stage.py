@@ -1,13 +1,15 @@
 """Open a warp_isph USD stage in Blender, ready to play and render.
 
-Blender's USD importer (checked with 4.5) brings the fluid in as an animated point cloud with its
-``pressure``, ``density``, ``freeSurface`` and ``displayColor`` attributes, the free-surface mesh
-(``--usd-surface``) and the tank shell with their materials, and the force arrow; it leaves the
+Blender's USD importer (checked with 4.5 and 5.0) brings the fluid in as an animated point cloud
+with its ``pressure``, ``density``, ``freeSurface`` and ``displayColor`` attributes, the free-surface
+mesh (``--usd-surface``) and the tank shell with their materials, and the force arrow; it leaves the
 wall particles out (purpose guide). It does not apply the fluid's bound material to the point
-cloud, and it maps one time code to one frame (real time for the CLI's stages, at 24 time codes per
-second). This script, after the import:
+cloud, its material import does not read the ``displayColor`` primvar (the free-surface mesh renders
+in the material's fallback colour), and it maps one time code to one frame (real time for the CLI's
+stages, at 24 time codes per second). This script, after the import:
 
-- gives the point cloud a material whose colour reads ``displayColor`` (pressure, viridis);
+- gives the point cloud (pressure, viridis) and the free-surface mesh (elevation) a material whose
+  colour reads their ``displayColor``;
 - remaps time so that the scene plays at 24 frames per second in real time (a Blender second is
   a simulated second: Time Stretching from the stage's time codes per second to 24);
 - adds a camera framing the tank and a sun, and renders one frame to a PNG if asked.
@@ -84,7 +86,7 @@ def main(argv: list[str]) -> int:
     mat = colour_material(bpy)
     shown = []
     for ob in bpy.data.objects:
-        if ob.type == "POINTCLOUD":
+        if ob.type == "POINTCLOUD" or (ob.type == "MESH" and ob.name == "FreeSurface"):
             ob.data.materials.clear()
             ob.data.materials.append(mat)
         if ob.type in ("POINTCLOUD", "MESH"):
