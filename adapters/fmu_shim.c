@@ -51,8 +51,11 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     c->pid = pid;
     c->to = fdopen(in[1], "w");
     c->from = out[0];
-    const char *spin = getenv("WARP_ISPH_FMU_SPIN_US");
-    c->spin_ns = 1000L * (spin && *spin ? atol(spin) : 200);
+    const char *spin = getenv("WARP_ISPH_FMU_SPIN_US");     /* not a number: the default, as the worker */
+    char *end = NULL;
+    long us = spin && *spin ? strtol(spin, &end, 10) : 200;
+    if (spin && *spin && (end == spin || *end)) us = 200;
+    c->spin_ns = 1000L * (us > 0 ? us : 0);
     c->spin = c->spin_ns > 0;
     fprintf(c->to, "I "); encode(c->to, c->name); fputc(' ', c->to); encode(c->to, guid ? guid : "");
     fmi2Status st = send_raw(c, " %d", loggingOn ? 1 : 0);

@@ -230,7 +230,7 @@ def _spin_seconds() -> float:
     default 200 µs, as the binary's wait for an answer)."""
     raw = os.environ.get("WARP_ISPH_FMU_SPIN_US", "").strip()
     try:
-        return max(0.0, float(raw)) * 1e-6 if raw else 200e-6
+        return max(0, int(raw)) * 1e-6 if raw else 200e-6      # whole microseconds, as the binary reads it
     except ValueError:
         return 200e-6
 
