@@ -26,7 +26,7 @@ typedef struct {
     FILE *to;
     int from;          /* the worker's stdout, read through rbuf */
     char *rbuf;
-    size_t rlen, rpos, rcap;
+    size_t rlen, rpos, rcap, rscan;   /* rbuf[rpos, rscan) holds no newline */
     long spin_ns;      /* how long to poll for an answer before blocking (WARP_ISPH_FMU_SPIN_US) */
     int spin;          /* 0 after an answer that took longer than spin_ns: block at once next time */
     fmi2CallbackLogger logger;
@@ -93,17 +93,23 @@ static long now_ns(void) {
 static ssize_t read_line(Inst *c) {
     long start = -1;
     for (;;) {
-        char *nl = c->rlen > c->rpos ? memchr(c->rbuf + c->rpos, '\n', c->rlen - c->rpos) : NULL;
+        size_t from = c->rscan > c->rpos ? c->rscan : c->rpos;      /* a long line: linear time */
+        char *nl = c->rlen > from ? memchr(c->rbuf + from, '\n', c->rlen - from) : NULL;
         if (nl) {
             size_t n = (size_t)(nl - (c->rbuf + c->rpos));
             if (n + 1 > c->cap) { c->cap = 2 * (n + 1); c->line = realloc(c->line, c->cap); }
             memcpy(c->line, c->rbuf + c->rpos, n);
             c->line[n] = 0;
             c->rpos += n + 1;
+            c->rscan = c->rpos;
             if (start >= 0 && c->spin_ns > 0) c->spin = now_ns() - start <= c->spin_ns;
             return (ssize_t)n;
         }
-        if (c->rpos) { memmove(c->rbuf, c->rbuf + c->rpos, c->rlen - c->rpos); c->rlen -= c->rpos; c->rpos = 0; }
+        c->rscan = c->rlen;
+        if (c->rpos) {
+            memmove(c->rbuf, c->rbuf + c->rpos, c->rlen - c->rpos);
+            c->rlen -= c->rpos; c->rscan -= c->rpos; c->rpos = 0;
+        }
         if (c->rlen + 4096 > c->rcap) { c->rcap = 2 * c->rcap + 65536; c->rbuf = realloc(c->rbuf, c->rcap); }
         if (start < 0) start = now_ns();
         if (c->spin) {

@@ -240,13 +240,16 @@ def commands(fd: int, spin_s: float):
     last answer within ``spin_s`` [s] is polled for instead of waited on in a blocking read (two
     scheduler wake-ups less per call: a reduced-order model's step costs tens of microseconds);
     after a longer pause the next read blocks at once (a slow master costs no polling)."""
-    buf, spin = b"", spin_s > 0.0
+    buf, scanned, spin = bytearray(), 0, spin_s > 0.0
     while True:
-        nl = buf.find(b"\n")
-        if nl >= 0:
-            line, buf = buf[:nl + 1], buf[nl + 1:]
+        nl = buf.find(b"\n", scanned)           # only the bytes not searched yet: a long line (a
+        if nl >= 0:                             # serialized state) costs linear time
+            line = bytes(buf[:nl + 1])
+            del buf[:nl + 1]
+            scanned = 0
             yield line.decode("utf-8", "replace")
             continue
+        scanned = len(buf)
         start = time.perf_counter()
         if spin:
             while not select.select([fd], [], [], 0)[0] and time.perf_counter() - start < spin_s:
@@ -254,7 +257,7 @@ def commands(fd: int, spin_s: float):
         chunk = os.read(fd, 1 << 16)
         if not chunk:
             if buf:
-                yield buf.decode("utf-8", "replace")
+                yield bytes(buf).decode("utf-8", "replace")
             return
         if spin_s > 0.0:
             spin = time.perf_counter() - start <= spin_s

@@ -99,3 +99,26 @@ def test_fmi_statuses_bad_parameter_unknown_reference_output_write_garbage_state
     assert s.getReal([vr["fx"]])[0] == after and fx != after              # the state round trip is exact
     s.terminate()
     s.freeInstance()
+
+
+def test_worker_reads_long_and_split_lines():
+    """The worker's command reader: lines split anywhere across reads, a 20 MB line (a serialized
+    state), an unterminated last line: every byte through, line by line."""
+    import os
+    import threading
+
+    from warp_isph.adapters.fmu_worker import commands
+
+    r, w = os.pipe()
+    msgs = [b"D 0 0.01 0 0\n", b"DZ " + b"ab" * (10 * 1024 * 1024) + b"\n", b"X\n", b"Q"]
+
+    def writer():
+        data = b"".join(msgs)
+        for i in range(0, len(data), 4093):        # chunks that split the lines anywhere
+            os.write(w, data[i:i + 4093])
+        os.close(w)
+
+    threading.Thread(target=writer).start()
+    got = [line.encode() for line in commands(r, 200e-6)]
+    os.close(r)
+    assert got == msgs
