@@ -197,7 +197,7 @@ class Worker:
 
     def _outputs(self) -> list[str]:
         """The Real outputs' values (the shim answers fmi2GetReal of outputs from them)."""
-        return [repr(float(get())) for get in self._getters]     # as _num
+        return [_num(get()) for get in self._getters]
 
     def _check_vrs(self, vrs: list[int], settable: bool = False) -> None:
         from pythonfmu import Fmi2Causality

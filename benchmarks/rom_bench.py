@@ -43,7 +43,6 @@ def main(argv=None) -> int:
     n, dt = args.steps, args.step
     w = 2.0 * math.pi / 0.4
     rom = TankROM(spec)
-    rom.setup(0.0)
 
     def inputs(t):
         return [0.02 * math.sin(w * t), 0.02 * w * math.cos(w * t), -0.02 * w * w * math.sin(w * t)]
@@ -102,7 +101,8 @@ def main(argv=None) -> int:
                       "each step one pipe round trip to the model's process (polled for up to "
                       "WARP_ISPH_FMU_SPIN_US, 200 us); us_per_step: the best of the repeats, as timeit reports"}
     for k in runs:
-        print(f"{k}: best {best[k]:.1f} us per step, median {median[k]:.1f} (runs {', '.join(f'{x:.1f}' for x in runs[k])})")
+        each = ", ".join(f"{x:.1f}" for x in runs[k])
+        print(f"{k}: best {best[k]:.1f} us per step, median {median[k]:.1f} (runs {each})")
     write_json(args.json, result)
     return 0
 

@@ -4,9 +4,9 @@ Runs the seed case in 2D (2 mm, 0.4 s) and extruded to 3D (0.02 m in y, 4 mm, 0.
 ``--usd --usd-surface``, imports each stage into Blender with ``examples/blender/import_stage.py``
 (the ``bpy`` module: ``pip install "bpy>=4.4"`` for Python 3.11, checked with 4.5 and 5.0; a large
 download, so not a CI test; ``--python`` names an interpreter that has it, e.g. a separate
-environment, while the runs use this one), renders its last frame with Cycles and checks: the objects Blender made (the fluid's
-point cloud with its pressure colours and a material, the free-surface mesh, the tank shell, no
-wall particles), the frame count and playback (24 fps, a Blender second a simulated second),
+environment, while the runs use this one), renders its last frame with Cycles and checks: the
+objects Blender made (the fluid's point cloud with its pressure colours and a material, the
+free-surface mesh with its elevation colours, the tank shell, no wall particles), the frame count and playback (24 fps, a Blender second a simulated second),
 and the picture (colour present, the liquid visible: viridis pixels on at least 2 % of it).
 Writes validation/results/blender.json and the frames to docs/blender_2d.png, docs/blender_3d.png
 (with ``--name N``: validation/results/blender_N.json and docs/blender_N_2d.png, ...).
@@ -97,8 +97,9 @@ def main(argv=None) -> int:
     tag = f"{args.name}_" if args.name else ""
     runs = {name: one(name, sets, args.python, tag) for name, sets in CASES.items()}
     passed = all(all(r["checks"].values()) for r in runs.values())
-    common.write_result(f"blender_{args.name}" if args.name else "blender", {"frames": "stages in the tank frame, z up; Blender's import of them", "runs": runs,
-                                    "passed": passed})
+    common.write_result(f"blender_{args.name}" if args.name else "blender",
+                        {"frames": "stages in the tank frame, z up; Blender's import of them", "runs": runs,
+                         "passed": passed})
     for name, r in runs.items():
         print(name, r["checks"])
     return 0 if passed else 1

@@ -126,7 +126,6 @@ class TankROM:
         s = self.spec
         self.ref = np.asarray(s.reference_point, dtype=np.float64)
         self.pivot = self.ref.copy() if pivot is None else np.asarray(pivot, dtype=np.float64).reshape(3)
-        self.e = np.eye(3)[s.axis]
         self.m = np.array([m["mass"] for m in s.modes])
         self.w = np.array([m["omega"] for m in s.modes])
         self.zeta = np.array([m.get("damping_ratio", 0.0) for m in s.modes])
@@ -206,7 +205,7 @@ class TankROM:
         # m (body force - x'' e); moments about the reference point (plain floats: microseconds)
         items = [self._rigid]
         for mn, hn, wn, zn, fn, xn, vn in zip(self._m, self._h, self._w, self._zeta,
-                                                  forcing or self._forcing(frame), x, v):
+                                                  self._forcing(frame) if forcing is None else forcing, x, v):
             items.append((mn, hn, xn, fn - 2.0 * zn * wn * vn - wn * wn * xn))
         fx_, fy_, fz_, mx_, my_, mz_, c0, c1, c2 = (0.0,) * 9
         along_x = ax == 0
