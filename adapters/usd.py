@@ -20,11 +20,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .usd_clips import ClipLayers
+from .usd_fluid_mesh import FLUID_MESH_PRIM, FluidMeshPrim
 from .usd_surface import FreeSurfacePrim
 from .usd_scene import (ARROW_PRIM, CLIP_ROOT, DEFAULT_CHUNK_FRAMES, DEFAULT_FILENAME, FLUID_PRIM,  # noqa: F401
-                        TEXT_CHUNK_FRAMES, FORMAT_VERSION, FRAME_DOC, PALETTE_SIZE, TANK_PRIM, UNITS, WALLS_PRIM,
-                        _EXTENSIONS, StagePrims, UsdUnavailableError, _bind_preview_material, _extent, _palette, _plain,
-                        _pxr, _quat_from_matrix, _tank_surface)
+                        TEXT_CHUNK_FRAMES, TANK_PRIM, WALLS_PRIM, _EXTENSIONS, StagePrims, UsdUnavailableError,
+                        _extent, _frame_arrays, _pxr, _quat_from_matrix)
 
 if TYPE_CHECKING:
     from warp_isph.output_frames import Frame, RunInfo
@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 
-class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
+class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim, FluidMeshPrim):
     """Streams a run to a USD stage (see the module docstring for the layout).
 
     Args:
@@ -54,6 +54,9 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
             particle (indexed into a 64-colour viridis palette, ~1 byte per
             particle per frame), so viewers show the pressure without a
             material; None (default) colours the fluid a constant blue.
+        color_mesh: also draw the fluid as a mesh so coloured (purpose render, the points its proxy;
+            :mod:`.usd_fluid_mesh`), for importers that give point clouds no material (Blender);
+            None (default) = whether ``color_by`` is given, which it needs.
         color_range: pressure [Pa] of the palette's ends; None = 0 to the
             hydrostatic pressure at the floor of a full tank (rho g H).
         flush_every: save the open layers every this many frames (1 = every
@@ -77,7 +80,8 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
                  *, clips: bool | None = None, walls: str = "both", force_arrow: bool = True,
                  arrow_scale: float | None = None, color_by: str | None = None,
                  color_range: tuple[float, float] | None = None, flush_every: int = 1, compact: bool = True,
-                 playback_fps: float | None = None, surface: bool = False) -> None:
+                 playback_fps: float | None = None, surface: bool = False,
+                 color_mesh: bool | None = None) -> None:
         _pxr()
         self.path = Path(path).absolute()
         ext = self.path.suffix.lower()
@@ -93,6 +97,8 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
             raise ValueError(f"chunk_frames = {chunk_frames!r}: must be a whole number >= 0, None or 'auto'")
         if color_by not in (None, "pressure"):
             raise ValueError(f"color_by = {color_by!r}: choose None or 'pressure'")
+        if color_mesh and not color_by:
+            raise ValueError("color_mesh needs color_by (the mesh's colours)")
         if color_range is not None and not (len(color_range) == 2 and color_range[1] > color_range[0]):
             raise ValueError(f"color_range = {color_range}: give (low, high) with high > low [Pa]")
         if flush_every < 0:
@@ -105,6 +111,7 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
         self.force_arrow = bool(force_arrow)
         self.arrow_scale = arrow_scale
         self.color_by = color_by
+        self.color_mesh = bool(color_by) if color_mesh is None else bool(color_mesh)
         self.color_range = None if color_range is None else (float(color_range[0]), float(color_range[1]))
         self.flush_every = int(flush_every)
         if playback_fps is not None and not (playback_fps > 0 and math.isfinite(playback_fps)):
@@ -116,7 +123,6 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
         self._opened = self._closed = self.use_clips = False
         self.frames_written = 0
 
-    # context manager, for use outside the run loop
     def __enter__(self) -> UsdWriter:
         return self
 
@@ -182,6 +188,8 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
         self._define_tank(stage, info)
         self._define_walls(stage, info)
         self._define_fluid(stage, info)
+        if self.color_mesh:
+            self._define_fluid_mesh(stage, info)
         if self.force_arrow:
             self._define_arrow(stage, info)
         if self.surface:
@@ -231,15 +239,8 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
         if self._last_tc is not None and not tc > self._last_tc:
             raise ValueError(f"frame {frame.index} at t = {frame.time} s (time code {tc}) does not come after "
                              f"the last frame written (time code {self._last_tc})")
-        pos = np.ascontiguousarray(np.asarray(frame.positions, dtype=np.float32).reshape(-1, 3))
+        pos, vel, pres, dens, surf = _frame_arrays(frame)
         n = len(pos)
-        vel = np.ascontiguousarray(np.asarray(frame.velocities, dtype=np.float32).reshape(-1, 3))
-        pres = np.ascontiguousarray(np.asarray(frame.pressure, dtype=np.float32).ravel())
-        dens = np.ascontiguousarray(np.asarray(frame.density, dtype=np.float32).ravel())
-        surf = np.ascontiguousarray(np.asarray(frame.free_surface).astype(np.int32).ravel())
-        for name, arr in (("velocities", vel), ("pressure", pres), ("density", dens), ("free_surface", surf)):
-            if len(arr) != n:
-                raise ValueError(f"frame {frame.index}: {name} has {len(arr)} values for {n} particles")
         ids = getattr(frame, "ids", None)
         if self._n is None:
             self._n = n
@@ -272,13 +273,10 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
         if self._per_frame_ids:
             values.append(("/Fluid", "ids", Vt.Int64Array.FromNumpy(np.asarray(ids, dtype=np.int64).ravel())))
         if self.color_by:
-            if getattr(self, "_color_range", None) is None:
-                self._color_range = self.color_range or self._default_color_range(frame)
-            lo, hi = self._color_range
-            with np.errstate(invalid="ignore"):
-                u = np.nan_to_num((pres.astype(np.float64) - lo) / (hi - lo), nan=0.0)
-            idx = np.clip(np.rint(u * (PALETTE_SIZE - 1)), 0, PALETTE_SIZE - 1).astype(np.int32)
+            idx = self._colour_indices(frame, pres)
             values.append(("/Fluid", "primvars:displayColor:indices", Vt.IntArray.FromNumpy(idx)))
+            if self.color_mesh:
+                values += self._fluid_mesh_values(pos, idx, self._per_frame_ids)
         if self.force_arrow:
             ap = self._arrow_points(force)
             values += [("/ForceArrow", "points", Vt.Vec3fArray.FromNumpy(ap)),
@@ -296,6 +294,8 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim):
             if not self._per_frame_ids:
                 self._root.GetAttributeAtPath(FLUID_PRIM + ".ids").default = \
                     Vt.Int64Array.FromNumpy(np.arange(n, dtype=np.int64))
+                for _, name, value in self._fluid_mesh_topology(n) if self.color_mesh else []:
+                    self._root.GetAttributeAtPath(FLUID_MESH_PRIM + "." + name).default = value
         elif not self._moving and not (np.allclose(R, self._R0, rtol=0.0, atol=1e-12)
                                        and np.allclose(origin, self._pose0[0], rtol=0.0, atol=1e-12)):
             start_moving = True

@@ -45,6 +45,8 @@ class ClipLayers:
             out.append(("/Fluid", "ids", T.Int64Array, False))
         if self.color_by:
             out.append(("/Fluid", "primvars:displayColor:indices", T.IntArray, False))
+        if self.color_mesh:
+            out += self._fluid_mesh_attributes(self._per_frame_ids)
         if self.force_arrow:
             out += [("/ForceArrow", "points", T.Point3fArray, False), ("/ForceArrow", "extent", T.Float3Array, False)]
         if self._moving:

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from .usd_tank import tank_surface
+
 log = logging.getLogger("warp_isph.adapters.usd")
 
 DEFAULT_CHUNK_FRAMES = 200
@@ -122,53 +124,18 @@ def _plain(value):
     return None
 
 
-def _tank_surface(info, closed: bool) -> tuple[np.ndarray, list[int], list[int]]:
-    """Quads of the tank's inside surfaces (tank frame), normals pointing into the tank."""
-    size = [float(s) for s in info.tank_size]
-    H = size[-1]
-    if info.dim == 3:
-        hx, hy = 0.5 * size[0], 0.5 * size[1]
-    else:
-        half_t = float(info.spacing)           # a 2D tank as a slab one spacing either side
-        if info.plane == "yz":
-            hx, hy = half_t, 0.5 * size[0]
-        else:
-            hx, hy = 0.5 * size[0], half_t
-    corners = {  # (centre, inward normal)
-        "floor": ((0.0, 0.0, 0.0), (0, 0, 1)),
-        "x-": ((-hx, 0.0, 0.5 * H), (1, 0, 0)),
-        "x+": ((hx, 0.0, 0.5 * H), (-1, 0, 0)),
-        "y-": ((0.0, -hy, 0.5 * H), (0, 1, 0)),
-        "y+": ((0.0, hy, 0.5 * H), (0, -1, 0)),
-        "roof": ((0.0, 0.0, H), (0, 0, -1)),
-    }
-    faces = ["floor"]
-    if info.dim == 3:
-        faces += ["x-", "x+", "y-", "y+"]
-    elif info.plane == "yz":
-        faces += ["y-", "y+"]
-    else:
-        faces += ["x-", "x+"]
-    if closed:
-        faces.append("roof")
-    half = np.array([hx, hy, 0.5 * H])
-    pts = []
-    for name in faces:
-        c, nrm = corners[name]
-        c, nrm = np.array(c), np.array(nrm, dtype=float)
-        ax = int(np.argmax(np.abs(nrm)))
-        u, v = [a for a in range(3) if a != ax]
-        quad = []
-        for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-            p = c.copy()
-            p[u] += su * half[u]
-            p[v] += sv * half[v]
-            quad.append(p)
-        if np.dot(np.cross(quad[1] - quad[0], quad[2] - quad[0]), nrm) < 0:
-            quad = quad[::-1]
-        pts.extend(quad)
-    counts = [4] * len(faces)
-    return np.array(pts), counts, list(range(4 * len(faces)))
+def _frame_arrays(frame) -> tuple[np.ndarray, ...]:
+    """A frame's (positions, velocities, pressure, density, free_surface) as contiguous float32
+    (int32) arrays; ValueError if their lengths differ."""
+    pos = np.ascontiguousarray(np.asarray(frame.positions, dtype=np.float32).reshape(-1, 3))
+    vel = np.ascontiguousarray(np.asarray(frame.velocities, dtype=np.float32).reshape(-1, 3))
+    pres = np.ascontiguousarray(np.asarray(frame.pressure, dtype=np.float32).ravel())
+    dens = np.ascontiguousarray(np.asarray(frame.density, dtype=np.float32).ravel())
+    surf = np.ascontiguousarray(np.asarray(frame.free_surface).astype(np.int32).ravel())
+    for name, arr in (("velocities", vel), ("pressure", pres), ("density", dens), ("free_surface", surf)):
+        if len(arr) != len(pos):
+            raise ValueError(f"frame {frame.index}: {name} has {len(arr)} values for {len(pos)} particles")
+    return pos, vel, pres, dens, surf
 
 
 # -- the writer ---------------------------------------------------------------------
@@ -215,7 +182,7 @@ class StagePrims:
             UsdGeom.Imageable(wp_.GetPrim()).CreatePurposeAttr(UsdGeom.Tokens.guide)
         if self.walls in ("mesh", "both"):
             closed = bool(len(wall)) and float(np.max(wall[:, 2])) > H + 0.25 * dx
-            pts, counts, idx = _tank_surface(info, closed)
+            pts, counts, idx = tank_surface(info, closed)
             mesh = UsdGeom.Mesh.Define(stage, WALLS_PRIM + "/Surface")
             pts32 = np.ascontiguousarray(pts, dtype=np.float32)
             mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts32))
@@ -383,6 +350,15 @@ class StagePrims:
     def _default_color_range(self, frame) -> tuple[float, float]:
         rho, g = self._rho_g(frame)
         return (0.0, rho * g * float(self._info.tank_size[-1]))
+
+    def _colour_indices(self, frame, pres: np.ndarray) -> np.ndarray:
+        """Palette index per particle of the pressures ``pres`` [Pa] (the range fixed at the first frame)."""
+        if getattr(self, "_color_range", None) is None:
+            self._color_range = self.color_range or self._default_color_range(frame)
+        lo, hi = self._color_range
+        with np.errstate(invalid="ignore"):
+            u = np.nan_to_num((pres.astype(np.float64) - lo) / (hi - lo), nan=0.0)
+        return np.clip(np.rint(u * (PALETTE_SIZE - 1)), 0, PALETTE_SIZE - 1).astype(np.int32)
 
     def _begin_motion(self, layer, root: str) -> None:
         """The tank moved: from now on its pose is time-sampled; earlier frames get the first pose."""

@@ -4,7 +4,8 @@ Synthetic frames (numpy; no solver), 2D run in the x-z plane, tank frame:
 
 1. bytes per particle per frame and write time per frame (``write()`` including
    its save to disk; mean / median / 95th percentile) at 10 k and 100 k fluid
-   particles, one layer and value clips;
+   particles, one layer and value clips, for the writer's defaults (the points) and for the CLI's
+   stage (the points coloured by pressure and the fluid mesh);
 2. peak memory (VmHWM, the peak RSS of a fresh process, minus its RSS after imports and a warm-up stage;
    ``tracemalloc`` for the Python-side allocations) of a 2000-frame run with
    value clips against one layer saved every frame and one layer saved only
@@ -176,9 +177,11 @@ def main(argv=None) -> int:
     del pxr
     try:
         frames = {10_000: 20 if args.quick else 200, 100_000: 10 if args.quick else 60}
+        styles = {"points": {}, "cli": {"color_by": "pressure"}}   # cli: coloured points + the fluid mesh
         for n, nf in frames.items():
-            for clips in (False, True):
-                r = _write_run(tmp / f"speed_{n}_{clips}.usdc", n, nf, clips=clips, chunk_frames=50)
+            for clips, style in ((False, "points"), (True, "points"), (False, "cli"), (True, "cli")):
+                r = _write_run(tmp / f"speed_{n}_{clips}.usdc", n, nf, clips=clips, chunk_frames=50, **styles[style])
+                r["style"] = style
                 results["speed"].append(r)
                 shutil.rmtree(tmp, ignore_errors=True)
                 tmp.mkdir()
@@ -193,10 +196,12 @@ def main(argv=None) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
 
     print("USD write speed and size (synthetic 2D frames, write() incl. its save to disk)")
-    print(f"{'particles':>10} {'frames':>6} {'layout':>7} {'B/(particle*frame)':>19} {'ms/frame mean':>14} "
-          f"{'median':>7} {'p95':>7} {'close ms':>9}")
+    print("(style points: UsdWriter's defaults; cli: warp-isph run --usd, the points coloured by pressure and the"
+          " fluid mesh, a tetrahedron per particle)")
+    print(f"{'particles':>10} {'frames':>6} {'style':>6} {'layout':>7} {'B/(particle*frame)':>19} "
+          f"{'ms/frame mean':>14} {'median':>7} {'p95':>7} {'close ms':>9}")
     for r in results["speed"]:
-        print(f"{r['particles']:>10} {r['frames']:>6} {'clips' if r['clips'] else 'single':>7} "
+        print(f"{r['particles']:>10} {r['frames']:>6} {r['style']:>6} {'clips' if r['clips'] else 'single':>7} "
               f"{r['bytes_per_particle_frame']:>19.2f} {r['write_ms_mean']:>14.2f} {r['write_ms_median']:>7.2f} "
               f"{r['write_ms_p95']:>7.2f} {r['close_ms']:>9.1f}")
     print(f"\nPeak memory of a {mf}-frame run, {args.memory_particles} particles (fresh process each)")

@@ -17,6 +17,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom  # noqa: E402
 from warp_isph.adapters.usd import (  # noqa: E402
     FLUID_PRIM, TANK_PRIM, TEXT_CHUNK_FRAMES, UsdWriter, check_stage, flatten_stage, render_frame_png,
     validation_errors)
+from warp_isph.adapters.usd_fluid_mesh import FLUID_MESH_PRIM, TETRA_RADIUS  # noqa: E402
 from warp_isph.output_frames import Frame, RunInfo  # noqa: E402
 
 INTERVAL = 0.01
@@ -328,6 +329,51 @@ def test_pressure_colours_and_flattening(tmp_path):
         want = np.clip(np.rint(frames[k].pressure.astype(np.float32).astype(np.float64) / 500.0 * 63), 0, 63)
         np.testing.assert_array_equal(idx, want)
         assert len(col.ComputeFlattened(k)) == len(frames[k].pressure)
+        # the same colours on the fluid mesh, a tetrahedron per particle around its position
+        mesh = UsdGeom.Mesh(stage.GetPrimAtPath(FLUID_MESH_PRIM))
+        mcol = UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvar("displayColor")
+        np.testing.assert_array_equal(np.asarray(mcol.GetIndices(k)), np.repeat(idx, 4))
+        pts = np.asarray(mesh.GetPointsAttr().Get(k)).reshape(-1, 4, 3)
+        np.testing.assert_allclose(pts.mean(axis=1), frames[k].positions, atol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(pts - pts.mean(axis=1, keepdims=True), axis=2),
+                                   TETRA_RADIUS * 0.002, rtol=1e-4)
+    # static topology: particle k's four faces on its own vertices 4k .. 4k+3
+    assert not mesh.GetFaceVertexIndicesAttr().GetTimeSamples()
+    fvi = np.asarray(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 12)
+    np.testing.assert_array_equal(fvi // 4, np.repeat(np.arange(len(fvi))[:, None], 12, axis=1))
+    assert np.asarray(mesh.GetFaceVertexCountsAttr().Get()).tolist() == [3] * 4 * len(fvi)
+    # outward faces: the normal of each face points away from its tetrahedron's centre
+    tri = pts.reshape(-1, 3)[fvi.reshape(-1, 3)]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    centre = np.repeat(pts.mean(axis=1), 4, axis=0)
+    assert np.all(np.einsum("ij,ij->i", normal, tri.mean(axis=1) - centre) > 0)
+    # one of the two drawn at a time: the points are the mesh's proxy
+    assert UsdGeom.Imageable(mesh).ComputePurpose() == UsdGeom.Tokens.render
+    assert UsdGeom.Imageable(stage.GetPrimAtPath(FLUID_PRIM)).ComputePurpose() == UsdGeom.Tokens.proxy
+    assert UsdGeom.Imageable(mesh).GetProxyPrimRel().GetTargets() == [Sdf.Path(FLUID_PRIM)]
+
+
+def test_fluid_mesh_follows_a_changing_particle_count(tmp_path):
+    """Frames with ids and a changing count: the mesh's topology is time-sampled with them."""
+    frames = []
+    for k, f in enumerate(make_frames(n=30, frames=5)):
+        keep = slice(0, 30 - 4 * k)
+        g = Frame(index=k, time=f.time, positions=f.positions[keep], velocities=f.velocities[keep],
+                  pressure=f.pressure[keep], density=f.density[keep], free_surface=f.free_surface[keep],
+                  force=f.force, moment=f.moment, rotation=f.rotation, origin=f.origin)
+        g.ids = np.arange(30)[keep]           # a writer reads a frame's ids where it has them
+        frames.append(g)
+    path = tmp_path / "anim.usdc"
+    write(path, frames, clips=True, chunk_frames=2, color_by="pressure")
+    assert check_stage(path)["errors"] == []
+    stage = Usd.Stage.Open(str(path))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(FLUID_MESH_PRIM))
+    for k, f in enumerate(frames):
+        tc = round(f.time / INTERVAL, 6)          # frame_rate = 1 / output interval
+        assert len(mesh.GetPointsAttr().Get(tc)) == 4 * len(f.pressure)
+        assert len(mesh.GetFaceVertexCountsAttr().Get(tc)) == 4 * len(f.pressure)
+    with pytest.raises(ValueError, match="color_mesh needs color_by"):
+        UsdWriter(tmp_path / "x.usdc", color_mesh=True)
 
 
 def test_the_cli_stage_reads_well_in_viewers(tmp_path):
@@ -354,5 +400,9 @@ def test_the_cli_stage_reads_well_in_viewers(tmp_path):
     shader = UsdShade.Shader(stage.GetPrimAtPath(str(material.GetPath()) + "/Surface"))
     assert shader.GetIdAttr().Get() == "UsdPreviewSurface" and shader.GetInput("diffuseColor").HasConnectedSource()
     assert UsdGeom.Imageable(stage.GetPrimAtPath(WALLS_PRIM + "/Particles")).ComputePurpose() == UsdGeom.Tokens.guide
+    # the fluid drawn as a mesh too (what Blender imports in colour), bound to the same material
+    mesh = stage.GetPrimAtPath(FLUID_MESH_PRIM)
+    assert UsdGeom.Imageable(mesh).ComputePurpose() == UsdGeom.Tokens.render
+    assert UsdShade.MaterialBindingAPI(mesh).ComputeBoundMaterial()[0].GetPath() == material.GetPath()
     p0 = np.asarray(pv.GetPrimvar("pressure").Get(0))
     assert p0.max() == pytest.approx(1000.0 * 9.81 * 0.05, rel=0.15) and p0.min() >= 0.0

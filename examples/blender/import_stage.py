@@ -1,21 +1,25 @@
 """Open a warp_isph USD stage in Blender, ready to play and render.
 
-Blender's USD importer (checked with 4.5 and 5.0) brings the fluid in as an animated point cloud
-with its ``pressure``, ``density``, ``freeSurface`` and ``displayColor`` attributes, the free-surface
-mesh (``--usd-surface``) and the tank shell with their materials, and the force arrow; it leaves the
-wall particles out (purpose guide). It does not apply the fluid's bound material to the point
-cloud, its material import does not read the ``displayColor`` primvar (the free-surface mesh renders
-in the material's fallback colour), and it maps one time code to one frame (real time for the CLI's
-stages, at 24 time codes per second). This script, after the import:
+Blender's USD importer (checked with 4.5 and 5.0) brings a CLI stage in coloured as it is: the
+fluid as the mesh ``FluidMesh`` (a tetrahedron per particle, the stage's render geometry) with its
+material reading the per-particle pressure colour (``displayColor``), the free-surface mesh
+(``--usd-surface``) coloured by elevation, the tank shell (translucent) and the force arrow; it
+leaves out the fluid's point cloud (purpose proxy) and the wall particles (purpose guide), and it
+maps one time code to one frame (real time for the CLI's stages, at 24 time codes per second).
+A stage without the fluid mesh (``--usd-color none``, ``UsdWriter(color_mesh=False)``) brings the
+fluid in as a point cloud, to which Blender applies no material. This script, after the import:
 
-- gives the point cloud (pressure, viridis) and the free-surface mesh (elevation) a material whose
+- gives a point cloud (pressure, viridis) and the free-surface mesh (elevation) a material whose
   colour reads their ``displayColor``;
 - remaps time so that the scene plays at 24 frames per second in real time (a Blender second is
   a simulated second: Time Stretching from the stage's time codes per second to 24);
 - adds a camera framing the tank and a sun, and renders one frame to a PNG if asked.
 
+With ``--plain`` it does none of the mending: the import as *File → Import* makes it, with only
+the camera and the sun added, to see what a plain import shows.
+
 Run with Blender (``blender --background --python import_stage.py -- STAGE [--png OUT.png]
-[--time SECONDS]``) or with the ``bpy`` module (``python import_stage.py STAGE ...``).
+[--time SECONDS] [--plain]``) or with the ``bpy`` module (``python import_stage.py STAGE ...``).
 """
 
 from __future__ import annotations
@@ -72,6 +76,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--time", type=float, default=None, help="simulated time of the rendered frame [s] (default: the end)")
     p.add_argument("--samples", type=int, default=16)
     p.add_argument("--report", default=None, help="write what was imported as JSON to this file")
+    p.add_argument("--plain", action="store_true", help="no mending: the import as File > Import makes it")
     args = p.parse_args(argv)
     import bpy
     from pxr import Usd
@@ -80,19 +85,19 @@ def main(argv: list[str]) -> int:
     bpy.ops.wm.usd_import(filepath=args.stage)
     scene = bpy.context.scene
     tcps = Usd.Stage.Open(args.stage).GetTimeCodesPerSecond()
-    scene.render.fps, scene.render.fps_base = 24, 1.0
-    scene.render.frame_map_old, scene.render.frame_map_new = int(round(tcps)), 24
-    scene.frame_end = int(math.ceil(scene.frame_end * 24.0 / tcps))
-    mat = colour_material(bpy)
-    shown = []
-    for ob in bpy.data.objects:
-        if ob.type == "POINTCLOUD" or (ob.type == "MESH" and ob.name == "FreeSurface"):
-            ob.data.materials.clear()
-            ob.data.materials.append(mat)
-        if ob.type in ("POINTCLOUD", "MESH"):
-            shown.append(ob)
+    if not args.plain:
+        scene.render.fps, scene.render.fps_base = 24, 1.0
+        scene.render.frame_map_old, scene.render.frame_map_new = int(round(tcps)), 24
+        scene.frame_end = int(math.ceil(scene.frame_end * 24.0 / tcps))
+        mat = colour_material(bpy)
+        for ob in bpy.data.objects:
+            if ob.type == "POINTCLOUD" or (ob.type == "MESH" and ob.name == "FreeSurface"):
+                ob.data.materials.clear()
+                ob.data.materials.append(mat)
+    shown = [ob for ob in bpy.data.objects if ob.type in ("POINTCLOUD", "MESH")]
     print(f"imported {args.stage}: {', '.join(f'{o.name} ({o.type})' for o in shown)}; "
-          f"{tcps:g} time codes per simulated second played at 24 fps in real time, frames 0-{scene.frame_end}")
+          f"{tcps:g} time codes per simulated second, played at {scene.render.fps / scene.render.fps_base:g} fps "
+          f"({'one time code per frame' if args.plain else 'in real time'}), frames 0-{scene.frame_end}")
     report = {"blender": bpy.app.version_string, "fps": scene.render.fps / scene.render.fps_base,
               "frame_start": scene.frame_start, "frame_end": scene.frame_end,
               "time_codes_per_second": tcps, "frame_map": [scene.render.frame_map_old, scene.render.frame_map_new],
