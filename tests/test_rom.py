@@ -105,6 +105,30 @@ def test_the_steady_moment_equals_potential_flow(ratio):
     assert abs(moment.real - exact) < 5e-4 * rigid            # the 6-mode truncation: sum_{n>6} 1/(2n-1)^4
 
 
+def test_the_replay_is_the_response_to_the_motion_itself():
+    """A ROM replayed on a sampled motion (every 10 ms, as an SPH run's loads) gives its own steady
+    response (the complex amplitude of ``_steady``) above omega_1, where the rigid and the sloshing
+    parts nearly cancel: held over each 10 ms interval the loads would lag the motion by 5 ms,
+    a 27 % error of the force here."""
+    from warp_isph.analysis import fit_forced_harmonic
+    from warp_isph.motion import SineMotion
+    from warp_isph.rom_identify import rom_replay
+
+    spec = _spec(modes=3)
+    for m in spec.modes:
+        m["damping_ratio"] = 0.05                     # the start's free sloshing gone after 8 s
+    sigma, amp = 1.5 * spec.modes[0]["omega"], 1e-3
+    t = np.round(np.arange(0.0, 12.0 + 1e-9, 0.01), 10)
+    fy = rom_replay(spec, SineMotion("sway", amp, 2.0 * math.pi / sigma), t)["fy"]
+    sel = t >= 8.0
+    fit = fit_forced_harmonic(t[sel], fy[sel], sigma, [])
+    force, _ = _steady(spec, sigma, amp, 1)
+    assert abs(complex(fit["in_phase"], fit["quadrature"]) - force) < 5e-3 * abs(force)
+    held = rom_replay(spec, SineMotion("sway", amp, 2.0 * math.pi / sigma), t, max_step=0.01, at_end=False)["fy"]
+    fit = fit_forced_harmonic(t[sel], held[sel], sigma, [])
+    assert abs(complex(fit["in_phase"], fit["quadrature"]) - force) > 0.05 * abs(force)
+
+
 def test_rom_state_round_trip_and_bad_input():
     rom = TankROM(_spec())
     rom.setup(0.0)

@@ -2,11 +2,15 @@
 
 1. ``warp-isph rom sway-sloshing``: mode 1's frequency (target: within 1 % of linear theory)
    and modal mass (5 %), its damping ratio with its uncertainty, its height.
-2. The ROM replayed on SPH runs it was not identified from, sway A = 1.5 % of the depth at
-   sigma/omega_1 = 0.5, 0.9, 1.5 (ramped over 2 periods, 6 periods): the RMS of (ROM - SPH) fy
-   after the first two periods over the SPH's RMS there (target 5 %), raw and against the SPH
-   force smoothed over 5 % of a period (the step-to-step pressure noise of the SPH loads);
-   and a slow sway (period 10 T1, A = 5 cm): the fy amplitude at the forcing frequency against
+2. The ROM replayed on SPH runs it was not identified from, sway at sigma/omega_1 = 0.5, 0.9, 1.5
+   (ramped over 2 periods, 6 periods): the RMS of (ROM - SPH) fy after the first two periods over
+   the SPH's RMS there (target 5 %), raw and against the SPH force smoothed over 5 % of a period
+   (the step-to-step pressure noise of the SPH loads). The amplitudes give each run the same
+   linear first-mode response, that of A = 1.5 % of the depth at 0.9 (the response goes as
+   A r^2 / |1 - r^2|, r = sigma/omega_1): 28.8, 2.25 and 5.3 mm. At 2.25 mm everywhere, also
+   reported, the waves at 0.5 and 1.5 are 13 and 2.4 times smaller than at 0.9 (0.1-0.4 mm, a
+   few % of the particle spacing), and the SPH's load noise is a large part of the difference.
+   And a slow sway (period 10 T1, A = 5 cm): the fy amplitude at the forcing frequency against
    -m_l a (target 2 %) for SPH and ROM.
 3. The tank on a spring: a mass M = m_l on a sway spring tuned to omega_1 with the liquid frozen,
    an initial displacement of 1.5 mm, 15 s, the tank's sloshing load (its load less the rigid
@@ -37,6 +41,7 @@ from warp_isph.figures import save_figure, subplots  # noqa: E402
 log = logging.getLogger("validation.rom")
 
 CHECK_RATIOS = (0.5, 0.9, 1.5)
+WAVE_RATIO = 0.9            # the checks' amplitudes: the linear first-mode response of the forced amplitude here
 SLOW_PERIODS, SLOW_AMPLITUDE = 10.0, 0.05
 SPRING_T_END, SPRING_STEP, SPRING_X0 = 15.0, 0.01, 0.0015
 
@@ -50,8 +55,17 @@ def identification(workers: int) -> tuple[dict, Path]:
     return data, out
 
 
+def check_amplitude(base: float, ratio: float) -> float:
+    """The sway amplitude [m, to 0.01 mm] at sigma/omega_1 = ``ratio`` whose steady linear
+    first-mode response (A r^2 / |1 - r^2|) equals that of ``base`` at WAVE_RATIO."""
+    def response(r: float) -> float:
+        return r * r / abs(1.0 - r * r)
+    return round(base * response(WAVE_RATIO) / response(ratio), 5)
+
+
 def checks(data: dict, out: Path, workers: int) -> dict:
     from warp_isph.analysis import fit_forced_harmonic
+    from warp_isph.case import Case
     from warp_isph.rom import RomSpec
     from warp_isph.rom_identify import check_runs
     from warp_isph.sweep import run_sweep
@@ -60,14 +74,20 @@ def checks(data: dict, out: Path, workers: int) -> dict:
     spec = RomSpec.read(out / "rom.json")
     t1 = 2.0 * math.pi / data["theory"]["modes"][0]["omega"]
     periods = [round(t1 / r, 7) for r in CHECK_RATIOS]
-    run_sweep(str(out / "forced.toml"), [("motion.period", periods), ("numerics.end_time",
-                                                                     [round(6 * p, 4) for p in periods])],
-              out / "check", zipped=True, workers=workers, progress=False)
-    table = read_table(out / "check" / "sweep.csv")
-    results = [{"sigma_over_omega1": t1 / r, "rms_difference_over_rms": rep["rms_difference_over_rms"],
-                "rms_difference_over_rms_smoothed": rep["rms_difference_over_rms_smoothed"],
-                "sph_fy_amp": row.get("fy_amp")}
-               for r, rep, row in zip(periods, check_runs(spec, out / "check", spec.axis), table)]
+    base = float(Case.load(str(out / "forced.toml")).data["motion"]["amplitude"])
+    results = []
+    for name, amplitudes in (("check_wave", [check_amplitude(base, r) for r in CHECK_RATIOS]),
+                             ("check", [base] * len(CHECK_RATIOS))):
+        sweep = [("motion.period", periods), ("numerics.end_time", [round(6 * p, 4) for p in periods])]
+        if name == "check_wave":
+            sweep.append(("motion.amplitude", amplitudes))
+        run_sweep(str(out / "forced.toml"), sweep, out / name, zipped=True, workers=workers, progress=False)
+        table = read_table(out / name / "sweep.csv")
+        results += [{"sigma_over_omega1": t1 / p, "amplitude_m": a, "equal_response": name == "check_wave",
+                     "rms_difference_over_rms": rep["rms_difference_over_rms"],
+                     "rms_difference_over_rms_smoothed": rep["rms_difference_over_rms_smoothed"],
+                     "sph_fy_amp": row.get("fy_amp")}
+                    for p, a, rep, row in zip(periods, amplitudes, check_runs(spec, out / name, spec.axis), table)]
     # slow sway: 10 T1, A = 5 cm (the surface tilts by A sigma^2 / g = 0.2 %), a quarter-period ramp,
     # 1.5 periods, fitted after half a period: the rigid liquid's -m_l a (x 1.007 from the modes)
     slow = round(SLOW_PERIODS * t1, 7)
@@ -169,8 +189,9 @@ def main(argv=None) -> int:
              ident["damping_ratio_uncertainty"], ident["height"], ident["height_theory"])
     chk = checks(data, out, args.workers)
     for r in chk["runs"]:
-        log.info("sigma/omega1 %.2f: ROM vs SPH fy RMS %.1f %% (SPH smoothed: %.1f %%)%s", r["sigma_over_omega1"],
-                 100 * r["rms_difference_over_rms"], 100 * r["rms_difference_over_rms_smoothed"],
+        log.info("sigma/omega1 %.2f%s: ROM vs SPH fy RMS %.1f %% (SPH smoothed: %.1f %%)%s", r["sigma_over_omega1"],
+                 f", A = {1e3 * r['amplitude_m']:.2f} mm", 100 * r["rms_difference_over_rms"],
+                 100 * r["rms_difference_over_rms_smoothed"],
                  f"; vs -m_l a: SPH {100 * r['sph_error_vs_minus_m_a']:+.2f} %, ROM "
                  f"{100 * r['rom_error_vs_minus_m_a']:+.2f} %" if r.get("slow") else "")
     spr = spring(out / "rom.json")

@@ -271,6 +271,18 @@ class TankROM:
             raise RuntimeError("call setup(start_time) first")
         return dict(self._outputs)
 
+    def outputs_for(self, values: Mapping[str, float]) -> dict[str, float]:
+        """The outputs of the present state with the inputs ``values`` (by name, as :meth:`set_inputs`)
+        in place of the held ones: the loads' direct dependence on the motion (the rigid mass's
+        inertia, the modes' body force), e.g. the loads at the end of a step with the motion there.
+        The state and the held inputs stay as they are."""
+        held = self._inputs
+        try:
+            self._inputs = named_inputs(held, values)
+            return self._pack(self.loads(self.frame(*self._motion()), self._x, self._v))
+        finally:
+            self._inputs = held
+
     def get_state(self) -> dict:
         """Everything the next steps depend on (a dict of copies)."""
         return {"time": self.time, "x": np.array([self._x, self._v]), "inputs": np.array(self._inputs),

@@ -37,6 +37,7 @@ FORCED_RATIOS = (0.5, 0.7, 1.3, 1.6)
 DECAY_PERIODS, RAMP_PERIODS, RUN_PERIODS = 12, 2, 6
 DECAY_AMPLITUDE, FORCED_AMPLITUDE = 0.1, 0.015        # of the depth
 SMOOTHING = 0.05                 # of the forcing period: the moving mean the SPH force is also compared after
+REPLAY_STEP = 1e-3               # the longest sub-step of a ROM replayed on an SPH run's motion [s]
 
 
 def _geometry(case_data: dict, dof: str | None) -> dict:
@@ -223,20 +224,35 @@ def _linear_solve(res, x0: float) -> float:
     return float(x0 - (slope @ r0) / (slope @ slope))
 
 
-def rom_replay(spec: RomSpec, motion, times: np.ndarray) -> dict[str, np.ndarray]:
-    """The ROM's outputs driven by a motion source sampled at ``times`` [s] (held over each interval)."""
+def rom_replay(spec: RomSpec, motion, times: np.ndarray, max_step: float = REPLAY_STEP,
+               at_end: bool = True) -> dict[str, np.ndarray]:
+    """The ROM's outputs at ``times`` [s] driven by a motion source: its response to the motion
+    itself, as an SPH run had it. Each output interval is integrated in sub-steps of at most
+    ``max_step`` [s] with the motion of each sub-step's midpoint, and the outputs at its end are
+    the state's loads with the motion there (``at_end``; False: with the last sub-step's held
+    motion, what an FMU step reports). With one sub-step per 10 ms interval and the held motion
+    the loads would lag the motion by 5 ms: 2.6 degrees at 9 rad/s, 5 % of the force where the
+    rigid and the sloshing parts nearly cancel, above omega_1."""
+    dofs = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+
+    def inputs(t: float) -> dict[str, float]:
+        s = motion.sample(t)
+        return {**dict(zip(dofs, s.pose)), **{f"{d}_vel": v for d, v in zip(dofs, s.vel)},
+                **{f"{d}_acc": v for d, v in zip(dofs, s.acc)}}
+
     rom = TankROM(spec)
     rom.setup(float(times[0]))
-    out = {n: [rom.get_outputs()[n]] for n in rom.output_names}
+    first = rom.outputs_for(inputs(float(times[0]))) if at_end else rom.get_outputs()
+    out = {n: [first[n]] for n in rom.output_names}
     for t0, t1 in zip(times[:-1], times[1:]):
-        s = motion.sample(0.5 * (t0 + t1))
-        rom.set_inputs({**dict(zip(("surge", "sway", "heave", "roll", "pitch", "yaw"), s.pose)),
-                        **{f"{d}_vel": v for d, v in zip(("surge", "sway", "heave", "roll", "pitch", "yaw"), s.vel)},
-                        **{f"{d}_acc": v for d, v in zip(("surge", "sway", "heave", "roll", "pitch", "yaw"), s.acc)}})
-        rom.do_step(t0, t1 - t0)
-        for n, v in rom.get_outputs().items():
-            out[n].append(v)
-    return {n: np.array(v) for n, v in out.items()}
+        n = max(1, int(math.ceil((t1 - t0) / max_step - 1e-9)))
+        h = (t1 - t0) / n
+        for k in range(n):
+            rom.set_inputs(inputs(t0 + (k + 0.5) * h))
+            rom.do_step(rom.time, h if k < n - 1 else t1 - rom.time)
+        for name, v in (rom.outputs_for(inputs(t1)) if at_end else rom.get_outputs()).items():
+            out[name].append(v)
+    return {name: np.array(v) for name, v in out.items()}
 
 
 def check_runs(spec: RomSpec, forced_dir: Path, axis: int) -> list[dict]:
