@@ -10,7 +10,9 @@
  * WARP_ISPH_FMU_SPIN_US microseconds (default 200; 0: always a blocking read) before the read blocks, and
  * the worker polls for its next command the same way: a short step (the reduced-order model's) then
  * costs no scheduler wake-ups; after a longer wait the next read blocks at once.
- * Strings travel percent-encoded, numbers as %.17g. The host never loads libpython: no Python
+ * Strings travel percent-encoded, numbers as %.17g, the step's input values and the outputs in the
+ * answers of fmi2ExitInitializationMode and fmi2DoStep as the hexadecimal bytes of native doubles
+ * (exact, and quicker to write and read: the worker runs on the host's machine). The host never loads libpython: no Python
  * finalisation runs in it, a solver crash stays in the worker (the call then returns fmi2Fatal),
  * and every status is the worker's (fmi2Error for bad parameters at initialisation, for an
  * unknown value reference or a write to an output; fmi2Discard for a step the solver refuses).
@@ -206,7 +208,7 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Inst *c = comp; if (!c || c->dead) return fmi2Fatal;
     fprintf(c->to, "D %.17g %.17g %d", t, h, noSetPrior ? 1 : 0);
-    write_pending(c);
+    write_pending_hex(c);
     c->out_valid = 0;
     fmi2Status st = send_raw(c, "");
     if (st <= fmi2Warning) read_outputs(c, payload(c));

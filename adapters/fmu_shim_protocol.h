@@ -7,6 +7,7 @@
 #define WARP_ISPH_FMU_SHIM_PROTOCOL_H
 
 #include <errno.h>
+#include <math.h>
 #include <poll.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -188,8 +189,43 @@ static long find(const unsigned *a, size_t n, unsigned vr) {
     return -1;
 }
 
-static void read_outputs(Inst *c, char *p) {      /* the output values after a result's status */
-    for (size_t i = 0; i < c->n_out; i++) c->out_val[i] = strtod(p, &p);
+/* " n vr... HEX" of the buffered inputs for fmi2DoStep: HEX the bytes of the n native doubles in
+   hexadecimal ("." for none), exact and quicker to write and to read than %.17g */
+static void write_pending_hex(Inst *c) {
+    static const char digit[] = "0123456789abcdef";
+    fprintf(c->to, " %zu", c->n_pend);
+    for (size_t i = 0; i < c->n_pend; i++) fprintf(c->to, " %u", c->pend_vr[i]);
+    fputc(' ', c->to);
+    if (!c->n_pend) fputc('.', c->to);
+    for (size_t i = 0; i < c->n_pend; i++) {
+        unsigned char b[8]; char hex[16];
+        memcpy(b, &c->pend_val[i], 8);
+        for (int k = 0; k < 8; k++) { hex[2 * k] = digit[b[k] >> 4]; hex[2 * k + 1] = digit[b[k] & 15]; }
+        fwrite(hex, 1, 16, c->to);
+    }
+    c->n_pend = 0;
+}
+
+static int hex_digit(char ch) {
+    return ch >= '0' && ch <= '9' ? ch - '0' : ch >= 'a' && ch <= 'f' ? ch - 'a' + 10
+         : ch >= 'A' && ch <= 'F' ? ch - 'A' + 10 : -1;
+}
+
+/* The output values after a result's status: the hexadecimal bytes of n_out native doubles (a
+   value the answer does not carry whole reads NaN). */
+static void read_outputs(Inst *c, char *p) {
+    while (*p == ' ') p++;
+    for (size_t i = 0; i < c->n_out; i++) {
+        unsigned char b[8];
+        int k = 0;
+        for (; k < 8; k++) {
+            int hi = hex_digit(p[0]), lo = hi < 0 ? -1 : hex_digit(p[1]);
+            if (lo < 0) break;
+            b[k] = (unsigned char)(hi << 4 | lo);
+            p += 2;
+        }
+        if (k == 8) memcpy(&c->out_val[i], b, 8); else c->out_val[i] = NAN;
+    }
     c->out_valid = 1;
 }
 

@@ -3,7 +3,8 @@
 ``python -m warp_isph.adapters.fmu_worker RESOURCES`` loads the FMU's slave script from
 RESOURCES (the pythonfmu slave class the FMU was built with: the same variables and value
 references), then answers one command per stdin line (see ``fmu_shim.c``): log lines
-``L <status> <category> <message>`` and one ``R <status> <values...>`` per command. The status
+``L <status> <category> <message>`` and one ``R <status> <values...>`` per command (a step's
+input values and the Real outputs as the hexadecimal bytes of native doubles). The status
 of a call is the worst status the slave logged during it (an error-level log makes
 fmi2ExitInitializationMode return fmi2Error), fmi2Discard for a step the slave refused, and
 fmi2Error (with the reason logged) for a Python exception: an unknown value reference, a write to
@@ -15,6 +16,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import select
+import struct
 import sys
 import time
 import traceback
@@ -63,6 +65,7 @@ class Worker:
         self.outputs: list[int] = []
         self._setters: dict = {}
         self._getters: list = []
+        self._out_format = "=0d"
 
     def _slave_class(self):
         sys.path.insert(0, str(self.resources))
@@ -111,7 +114,16 @@ class Worker:
 
     def _handle(self, cmd: str, args: list[str]) -> None:
         s = self.slave
-        if cmd == "I":
+        if cmd == "D":                       # t h noSetPrior, then the inputs set since the last call
+            n = int(args[3])
+            setters = self._setters          # the binary sends only the Real inputs it listed at "I"
+            if n:
+                for vr, value in zip(args[4:4 + n], struct.unpack(f"={n}d", bytes.fromhex(args[4 + n]))):
+                    setters[int(vr)](value)
+            ok = s.do_step(float(args[0]), float(args[1]))
+            self.last_step = OK if ok or ok is None else DISCARD
+            self.reply(self.last_step, [self._outputs()])
+        elif cmd == "I":
             from pythonfmu import Fmi2Causality, Real
 
             self.slave = self._slave_class()(instance_name=_dec(args[0]), resources=str(self.resources))
@@ -120,6 +132,7 @@ class Worker:
             self.outputs = [vr for vr, v in reals if v.causality == Fmi2Causality.output]
             self._setters = {vr: self.slave.vars[vr].setter for vr in self.inputs}   # the step's fast path
             self._getters = [self.slave.vars[vr].getter for vr in self.outputs]
+            self._out_format = f"={len(self.outputs)}d"
             self.reply(OK, [str(len(self.inputs)), *map(str, self.inputs), str(len(self.outputs)),
                             *map(str, self.outputs)])
         elif cmd == "G":
@@ -134,21 +147,13 @@ class Worker:
             self.reply(OK)
         elif cmd == "X":
             s.exit_initialization_mode()
-            self.reply(OK, self._outputs())
+            self.reply(OK, [self._outputs()])
         elif cmd == "T":
             s.terminate()
             self.reply(OK)
         elif cmd == "Z":
             self.log(ERROR, "fmi2Reset is not supported: free the instance and instantiate again")
             self.reply(ERROR)
-        elif cmd == "D":                     # t h noSetPrior, then the inputs set since the last call
-            n = int(args[3])
-            setters = self._setters          # the binary sends only the Real inputs it listed at "I"
-            for vr, value in zip(args[4:4 + n], args[4 + n:4 + 2 * n]):
-                setters[int(vr)](float(value))
-            ok = s.do_step(float(args[0]), float(args[1]))
-            self.last_step = OK if ok or ok is None else DISCARD
-            self.reply(self.last_step, self._outputs())
         elif cmd in ("GR", "GI", "GB", "GS"):
             vrs = [int(v) for v in args[1:1 + int(args[0])]]
             self._check_vrs(vrs)
@@ -195,9 +200,10 @@ class Worker:
             self.log(ERROR, f"unknown command {cmd!r}")
             self.reply(ERROR)
 
-    def _outputs(self) -> list[str]:
-        """The Real outputs' values (the shim answers fmi2GetReal of outputs from them)."""
-        return [_num(get()) for get in self._getters]
+    def _outputs(self) -> str:
+        """The Real outputs' values as the hexadecimal bytes of native doubles, "." for none (the
+        shim answers fmi2GetReal of outputs from them)."""
+        return struct.pack(self._out_format, *[get() for get in self._getters]).hex() or "."
 
     def _check_vrs(self, vrs: list[int], settable: bool = False) -> None:
         from pythonfmu import Fmi2Causality

@@ -44,6 +44,14 @@ def set_named_inputs(current: np.ndarray, values) -> np.ndarray:
 
 def named_inputs(current, values) -> list[float]:
     """:func:`set_named_inputs` as a list of floats (no array: the reduced-order model's step)."""
+    if len(values) == len(MOTION_INPUTS):       # all of them (a slave's held inputs): one pass
+        try:
+            new = [float(values[name]) for name in MOTION_INPUTS]
+        except KeyError:
+            pass
+        else:
+            if math.isfinite(sum(new)):
+                return new
     new = [float(c) for c in current]
     for name, value in values.items():
         i = _INPUT_INDEX.get(name)
