@@ -50,15 +50,14 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim, FluidMeshPrim):
         force_arrow: also write ``/World/Tank/ForceArrow``.
         arrow_scale: arrow length per newton [m/N]; None = half the tank height
             for the liquid's weight (estimated from the first frame).
-        color_by: ``"pressure"`` also writes ``primvars:displayColor`` per
-            particle (indexed into a 64-colour viridis palette, ~1 byte per
-            particle per frame), so viewers show the pressure without a
-            material; None (default) colours the fluid a constant blue.
+        color_by: ``"pressure"`` or ``"speed"`` (tank frame) also writes ``primvars:displayColor``
+            per particle (indexed into a 64-colour viridis palette), so viewers show it without
+            a material; None (default) colours the fluid a constant blue.
         color_mesh: also draw the fluid as a mesh so coloured (purpose render, the points its proxy;
             :mod:`.usd_fluid_mesh`), for importers that give point clouds no material (Blender);
             None (default) = whether ``color_by`` is given, which it needs.
-        color_range: pressure [Pa] of the palette's ends; None = 0 to the
-            hydrostatic pressure at the floor of a full tank (rho g H).
+        color_range: pressure [Pa] or speed [m/s] of the palette's ends; None = 0 to the
+            hydrostatic pressure at the floor of a full tank (rho g H), or to sqrt(g H).
         flush_every: save the open layers every this many frames (1 = every
             frame; 0 = only when a chunk is full and at ``close()``).
         compact: rewrite finished ``.usdc`` layers without dead space.
@@ -95,12 +94,12 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim, FluidMeshPrim):
             chunk_frames = TEXT_CHUNK_FRAMES if ext == ".usda" else DEFAULT_CHUNK_FRAMES
         if chunk_frames is not None and not (isinstance(chunk_frames, numbers.Integral) and chunk_frames >= 0):
             raise ValueError(f"chunk_frames = {chunk_frames!r}: must be a whole number >= 0, None or 'auto'")
-        if color_by not in (None, "pressure"):
-            raise ValueError(f"color_by = {color_by!r}: choose None or 'pressure'")
+        if color_by not in (None, "pressure", "speed"):
+            raise ValueError(f"color_by = {color_by!r}: choose None, 'pressure' or 'speed'")
         if color_mesh and not color_by:
             raise ValueError("color_mesh needs color_by (the mesh's colours)")
         if color_range is not None and not (len(color_range) == 2 and color_range[1] > color_range[0]):
-            raise ValueError(f"color_range = {color_range}: give (low, high) with high > low [Pa]")
+            raise ValueError(f"color_range = {color_range}: give (low, high) with high > low [Pa or m/s]")
         if flush_every < 0:
             raise ValueError(f"flush_every = {flush_every}: must be >= 0")
         self.ext = ext
@@ -273,7 +272,7 @@ class UsdWriter(StagePrims, ClipLayers, FreeSurfacePrim, FluidMeshPrim):
         if self._per_frame_ids:
             values.append(("/Fluid", "ids", Vt.Int64Array.FromNumpy(np.asarray(ids, dtype=np.int64).ravel())))
         if self.color_by:
-            idx = self._colour_indices(frame, pres)
+            idx = self._colour_indices(frame, pres, vel)
             values.append(("/Fluid", "primvars:displayColor:indices", Vt.IntArray.FromNumpy(idx)))
             if self.color_mesh:
                 values += self._fluid_mesh_values(pos, idx, self._per_frame_ids)

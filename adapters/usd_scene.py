@@ -35,6 +35,9 @@ FORMAT_VERSION = 1
 _EXTENSIONS = (".usdc", ".usda", ".usd")
 _CHUNK_RE = re.compile(r"^(chunk_\d{5}|manifest)(\.compact)?\.usd[ac]?$")
 
+COLOR_BY = {"pressure": "pressure [Pa]", "speed": "speed [m/s] in the tank frame"}
+"""What ``UsdWriter(color_by=...)`` colours the fluid by."""
+
 FRAME_DOC = ("tank frame: right-handed, z up, origin at the centre of the tank floor; "
              "/World/Tank's transform (translate + orient) places it in the earth frame (z up)")
 UNITS = {"length": "m", "time": "s", "velocity": "m/s", "pressure": "Pa", "density": "kg/m^3",
@@ -211,8 +214,9 @@ class StagePrims:
             col = pts.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex)
             col.Set(Vt.Vec3fArray.FromNumpy(_palette()))
             col.CreateIndicesAttr()
-            col.GetAttr().SetDocumentation(f"colour by {self.color_by}: indices into a viridis palette, "
-                                           "low to high over customLayerData warp_isph:colorRange_Pa")
+            col.GetAttr().SetDocumentation(f"colour by {COLOR_BY[self.color_by]}: indices into a viridis "
+                                           f"palette, low to high over customLayerData warp_isph:"
+                                           f"{self._color_range_key()}")
         else:
             pts.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
                 Vt.Vec3fArray([pxr.Gf.Vec3f(0.15, 0.45, 0.9)]))
@@ -287,8 +291,10 @@ class StagePrims:
         if getattr(self, "_last_time", None) is not None:
             data["lastTime_s"] = float(self._last_time)
             data["endTimeReached"] = bool(self._last_time >= info.end_time - 0.5 * info.output_interval)
+        if self.color_by:
+            data["colorBy"] = COLOR_BY[self.color_by]
         if getattr(self, "_color_range", None) is not None:
-            data["colorRange_Pa"] = _plain(self._color_range)
+            data[self._color_range_key()] = _plain(self._color_range)
         if getattr(self, "_arrow_scale", None) is not None:
             data["arrowScale_m_per_N"] = float(self._arrow_scale)
         extra = {k: _plain(v) for k, v in (info.extra or {}).items()}
@@ -348,16 +354,23 @@ class StagePrims:
         return 0.5 * float(info.tank_size[-1]) / weight if weight > 0 else 1.0
 
     def _default_color_range(self, frame) -> tuple[float, float]:
+        """Pressure: 0 to rho g H [Pa]; speed: 0 to sqrt(g H) [m/s] (H the tank's height)."""
         rho, g = self._rho_g(frame)
-        return (0.0, rho * g * float(self._info.tank_size[-1]))
+        height = float(self._info.tank_size[-1])
+        return (0.0, math.sqrt(g * height)) if self.color_by == "speed" else (0.0, rho * g * height)
 
-    def _colour_indices(self, frame, pres: np.ndarray) -> np.ndarray:
-        """Palette index per particle of the pressures ``pres`` [Pa] (the range fixed at the first frame)."""
+    def _color_range_key(self) -> str:
+        return "colorRange_m_per_s" if self.color_by == "speed" else "colorRange_Pa"
+
+    def _colour_indices(self, frame, pres: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        """Palette index per particle of the pressure ``pres`` [Pa] or the speed |``vel``| [m/s, tank
+        frame], as ``color_by`` says (the range fixed at the first frame)."""
         if getattr(self, "_color_range", None) is None:
             self._color_range = self.color_range or self._default_color_range(frame)
         lo, hi = self._color_range
+        values = np.linalg.norm(vel.astype(np.float64), axis=1) if self.color_by == "speed" else pres.astype(np.float64)
         with np.errstate(invalid="ignore"):
-            u = np.nan_to_num((pres.astype(np.float64) - lo) / (hi - lo), nan=0.0)
+            u = np.nan_to_num((values - lo) / (hi - lo), nan=0.0)
         return np.clip(np.rint(u * (PALETTE_SIZE - 1)), 0, PALETTE_SIZE - 1).astype(np.int32)
 
     def _begin_motion(self, layer, root: str) -> None:

@@ -353,6 +353,22 @@ def test_pressure_colours_and_flattening(tmp_path):
     assert UsdGeom.Imageable(mesh).GetProxyPrimRel().GetTargets() == [Sdf.Path(FLUID_PRIM)]
 
 
+def test_speed_colours(tmp_path):
+    """color_by="speed": the palette over |v| in the tank frame, 0 to sqrt(g H) unless given."""
+    frames = make_frames(frames=3)
+    path = tmp_path / "speed.usdc"
+    write(path, frames, color_by="speed")
+    stage = Usd.Stage.Open(str(path))
+    meta = stage.GetRootLayer().customLayerData["warp_isph"]
+    top = math.sqrt(9.81 * 0.065)                     # the tank's height
+    assert meta["colorBy"].startswith("speed") and list(meta["colorRange_m_per_s"]) == pytest.approx([0.0, top])
+    col = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(FLUID_PRIM)).GetPrimvar("displayColor")
+    speed = np.linalg.norm(frames[2].velocities.astype(np.float32).astype(np.float64), axis=1)
+    np.testing.assert_array_equal(np.asarray(col.GetIndices(2)), np.clip(np.rint(speed / top * 63), 0, 63))
+    with pytest.raises(ValueError, match="color_by"):
+        UsdWriter(tmp_path / "x.usdc", color_by="vorticity")
+
+
 def test_fluid_mesh_follows_a_changing_particle_count(tmp_path):
     """Frames with ids and a changing count: the mesh's topology is time-sampled with them."""
     frames = []

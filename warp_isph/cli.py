@@ -35,8 +35,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a case key, e.g. --set numerics.spacing=0.002 (repeatable)")
     r.add_argument("--usd", nargs="?", const="", default=None, metavar="PATH",
                    help="also write a USD animation (default DIR/animation.usdc)")
-    r.add_argument("--usd-color", choices=["pressure", "none"], default="pressure",
-                   help="colour the USD fluid by pressure (0 to rho g H, viridis; default) or not")
+    r.add_argument("--usd-color", choices=["pressure", "speed", "none"], default="pressure",
+                   help="colour the USD fluid by pressure (0 to rho g H, viridis; default), by speed in the "
+                        "tank frame (0 to sqrt(g H)) or not")
     r.add_argument("--usd-fps", type=float, default=24.0,
                    help="the stage's playback frames per second (default 24; a stage second is a simulated one)")
     r.add_argument("--usd-surface", action="store_true",
