@@ -1,5 +1,5 @@
 """The fluid drawn as a mesh, for :class:`~warp_isph.adapters.usd.UsdWriter` (``color_mesh=True``,
-the CLI's default with ``--usd-color pressure``).
+the CLI's default with ``--usd-color pressure`` or ``speed``).
 
 Every fluid particle is a small regular tetrahedron (circumradius ``TETRA_RADIUS`` x the particle
 spacing) centred on it, all in one ``UsdGeom.Mesh`` at ``/World/Tank/FluidMesh``, with the
@@ -10,7 +10,8 @@ reading ``displayColor``). The mesh has purpose ``render`` and ``proxyPrim`` poi
 ``/World/Tank/Fluid``, which then has purpose ``proxy``: a viewer shows one of the two (usdview
 and Blender's importer by default: the points and the mesh respectively), never both on top of
 each other. The topology is static while the particle count is (frames without ``ids``); only
-the points and the colour indices are time-sampled, ~64 bytes per particle per frame.
+the points and the colour indices are time-sampled: ~50 bytes per particle per frame (48 of
+them the points; ``benchmarks/usd_bench.py``).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ class FluidMeshPrim:
         mesh = UsdGeom.Mesh.Define(stage, FLUID_MESH_PRIM)
         mesh.GetPrim().SetDocumentation(
             f"the fluid particles drawn as tetrahedra of circumradius {TETRA_RADIUS} x the spacing, tank frame [m], "
-            "per frame; displayColor (indexed, vertex): the particle's pressure colour as on /World/Tank/Fluid. "
+            "per frame; displayColor (indexed, vertex): the particle's colour as on /World/Tank/Fluid. "
             "Purpose render; its proxy is /World/Tank/Fluid")
         for create in (mesh.CreatePointsAttr, mesh.CreateFaceVertexCountsAttr, mesh.CreateFaceVertexIndicesAttr,
                        mesh.CreateExtentAttr):
