@@ -12,11 +12,12 @@
    few % of the particle spacing), and the SPH's load noise is a large part of the difference.
    And a slow sway (period 10 T1, A = 5 cm): the fy amplitude at the forcing frequency against
    -m_l a (target 2 %) for SPH and ROM.
-3. The tank on a spring: a mass M = m_l on a sway spring tuned to omega_1 with the liquid frozen,
-   an initial displacement of 1.5 mm, 15 s, the tank's sloshing load (its load less the rigid
-   liquid's -m_l a, which the ship's equation carries) fed back every 10 ms: the two coupled
-   frequencies with the SPH tank (:class:`warp_isph.adapters.fmi.TankCoSimulation`, the FMU's
-   Python layer) and with the ROM (:class:`warp_isph.rom.TankROM`), target within 1 %.
+3. The tank on a spring, coupled in libcosimpy: the ship of ``ship_sway.py`` (an FMU), a mass
+   M = m_l on a sway spring tuned to omega_1 with the liquid frozen, an initial displacement of
+   1.5 mm, 15 s in fixed 10 ms steps; the ship carries the liquid's rigid mass and takes the
+   tank FMU's sway force less its rigid-liquid inertia -m_l a (the sloshing part) as its input.
+   The two coupled frequencies with the SPH tank FMU and with the ROM FMU (``warp-isph fmu
+   --rom``), target within 1 %.
 
     python validation/rom.py [--workers 2]
 
@@ -107,33 +108,52 @@ def checks(data: dict, out: Path, workers: int) -> dict:
     return {"runs": results}
 
 
-def spring(spec_path: Path) -> dict:
-    from warp_isph.adapters.fmi import TankCoSimulation
-    from warp_isph.rom import RomSpec, TankROM
+def spring(spec_path: Path, out_dir: Path) -> dict:
+    """The ship of ``ship_sway.py`` coupled in libcosimpy (fixed 10 ms steps) to the SPH tank FMU
+    and to the ROM FMU of ``spec_path``: the ship's sway records."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    from warp_isph.adapters.fmi import build_fmu, build_script_fmu
+    from warp_isph.adapters.rom_fmu import build_rom_fmu
+    from warp_isph.rom import RomSpec
 
     spec = RomSpec.read(spec_path)
     mass = spec.liquid_mass
     w1 = spec.modes[0]["omega"]
     total = 2.0 * mass                           # ship M = m_l: the liquid is half of the mass on the spring
-    k = total * w1 ** 2                          # tuned: the system with the liquid frozen rolls at omega_1
+    k = total * w1 ** 2                          # tuned: the system with the liquid frozen sways at omega_1
+    build = out_dir / "spring"
+    build.mkdir(parents=True, exist_ok=True)
+    ship = build_script_fmu(Path(__file__).resolve().parent / "ship_sway.py", build / "ShipSway.fmu",
+                            {"mass": "kg/m", "carried_mass": "kg/m", "stiffness": "N/m2", "x0": "m", "max_substep": "s",
+                             "tank_fy": "N/m", "sway": "m", "sway_vel": "m/s", "sway_acc": "m/s2"},
+                            unit_definitions={"kg/m": {"kg": 1, "m": -1}, "N/m2": {"kg": 1, "m": -1, "s": -2}})
+    tanks = {"rom": build_rom_fmu(spec_path, build / "tank_rom.fmu"),
+             "sph": build_fmu("sway-sloshing", build / "tank_sph.fmu")}
+    log_output_level(CosimLogLevel.ERROR)
     out = {}
-    for name, make in (("rom", lambda: TankROM(spec, include_static=False)),
-                       ("sph", lambda: TankCoSimulation("sway-sloshing", include_static=False))):
-        tank = make()
-        tank.setup(0.0)
-        x, v, t, slosh, acc = SPRING_X0, 0.0, 0.0, 0.0, 0.0
+    for name, fmu in tanks.items():
+        ex = CosimExecution.from_step_size(int(round(SPRING_STEP * 1e9)))
+        si = ex.add_local_slave(CosimLocalSlave(fmu_path=str(ship), instance_name="ship"))
+        ti = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="tank"))
+        vs = {v.name.decode(): v.reference for v in ex.slave_variables(si)}
+        vt = {v.name.decode(): v.reference for v in ex.slave_variables(ti)}
+        for var, value in (("mass", mass), ("carried_mass", mass), ("stiffness", k), ("x0", SPRING_X0)):
+            ex.real_initial_value(si, vs[var], value)
+        ex.boolean_initial_value(ti, vt["include_static"], False)
+        for var in ("sway", "sway_vel", "sway_acc"):
+            ex.connect_real_variables(si, vs[var], ti, vt[var])
+        ex.connect_real_variables(ti, vt["fy"], si, vs["tank_fy"])
+        obs = CosimObserver.create_last_value()
+        ex.add_observer(obs)
         xs = []
         for _ in range(int(round(SPRING_T_END / SPRING_STEP))):
-            # the liquid's rigid inertia -m_l a stays on the ship's side (M + m_l): only the
-            # sloshing part of the tank's load, which lags the motion, is fed back explicitly
-            acc = (-k * x + slosh) / total
-            tank.set_inputs({"sway": x, "sway_vel": v, "sway_acc": acc})
-            tank.do_step(t, SPRING_STEP)
-            slosh = tank.get_outputs()["fy"] + mass * acc
-            v += SPRING_STEP * acc                 # semi-implicit Euler for the ship
-            x += SPRING_STEP * v
-            t += SPRING_STEP
-            xs.append(x)
+            if not ex.step(1):
+                raise SystemExit(f"error: the libcosimpy run with the {name} tank failed")
+            xs.append(obs.last_real_values(si, [vs["sway"]])[0])
         out[name] = np.array(xs)
     t = SPRING_STEP * (np.arange(len(out["rom"])) + 1)
     freqs = {name: _two_frequencies(t, x, w1) for name, x in out.items()}
@@ -194,7 +214,7 @@ def main(argv=None) -> int:
                  100 * r["rms_difference_over_rms_smoothed"],
                  f"; vs -m_l a: SPH {100 * r['sph_error_vs_minus_m_a']:+.2f} %, ROM "
                  f"{100 * r['rom_error_vs_minus_m_a']:+.2f} %" if r.get("slow") else "")
-    spr = spring(out / "rom.json")
+    spr = spring(out / "rom.json", out)
     log.info("tank on a spring: frequencies SPH %s, ROM %s rad/s (differences %s)", spr["frequencies_rad_s"]["sph"],
              spr["frequencies_rad_s"]["rom"], [f"{100 * d:+.2f} %" for d in spr["difference"]])
     common.write_result("rom", {"case": "sway-sloshing", "spacing_m": 0.005, "identification": ident,
