@@ -14,7 +14,7 @@
    -m_l a (target 2 %) for SPH and ROM.
 3. The tank on a spring, coupled in libcosimpy: the ship of ``ship_sway.py`` (an FMU), a mass
    M = m_l on a sway spring tuned to omega_1 with the liquid frozen, an initial displacement of
-   1.5 mm, 15 s in fixed 10 ms steps; the ship carries the liquid's rigid mass and takes the
+   1.5 mm, 15 s in fixed 1 ms steps; the ship carries the liquid's rigid mass and takes the
    tank FMU's sway force less its rigid-liquid inertia -m_l a (the sloshing part) as its input.
    The two coupled frequencies with the SPH tank FMU and with the ROM FMU (``warp-isph fmu
    --rom``), target within 1 %.
@@ -44,7 +44,9 @@ log = logging.getLogger("validation.rom")
 CHECK_RATIOS = (0.5, 0.9, 1.5)
 WAVE_RATIO = 0.9            # the checks' amplitudes: the linear first-mode response of the forced amplitude here
 SLOW_PERIODS, SLOW_AMPLITUDE = 10.0, 0.05
-SPRING_T_END, SPRING_STEP, SPRING_X0 = 15.0, 0.01, 0.0015
+SPRING_T_END, SPRING_STEP, SPRING_X0 = 15.0, 0.001, 0.0015
+# the coupling step: with 10 ms the explicit coupling's lag of a step makes the tuned system grow
+# 100-fold in 15 s (both tanks alike: the ROM's sway 1.5 -> 230 mm); with 1 ms by 17 %
 
 
 def identification(workers: int) -> tuple[dict, Path]:
@@ -109,7 +111,7 @@ def checks(data: dict, out: Path, workers: int) -> dict:
 
 
 def spring(spec_path: Path, out_dir: Path) -> dict:
-    """The ship of ``ship_sway.py`` coupled in libcosimpy (fixed 10 ms steps) to the SPH tank FMU
+    """The ship of ``ship_sway.py`` coupled in libcosimpy (fixed SPRING_STEP steps) to the SPH tank FMU
     and to the ROM FMU of ``spec_path``: the ship's sway records."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
