@@ -29,7 +29,7 @@ import numpy as np
 from .analysis import fit_damped_harmonic
 from .case_toml import write_case
 from .errors import CaseError
-from .rom import ROM_FORMAT, RomSpec, TankROM, linear_modes, rigid_part
+from .rom import INPUT_NAMES, ROM_FORMAT, RomSpec, TankROM, linear_modes, rigid_part
 
 log = logging.getLogger(__name__)
 
@@ -233,12 +233,9 @@ def rom_replay(spec: RomSpec, motion, times: np.ndarray, max_step: float = REPLA
     motion, what an FMU step reports). With one sub-step per 10 ms interval and the held motion
     the loads would lag the motion by 5 ms: 2.6 degrees at 9 rad/s, 5 % of the force where the
     rigid and the sloshing parts nearly cancel, above omega_1."""
-    dofs = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-
     def inputs(t: float) -> dict[str, float]:
         s = motion.sample(t)
-        return {**dict(zip(dofs, s.pose)), **{f"{d}_vel": v for d, v in zip(dofs, s.vel)},
-                **{f"{d}_acc": v for d, v in zip(dofs, s.acc)}}
+        return dict(zip(INPUT_NAMES, (*s.pose, *s.vel, *s.acc)))
 
     rom = TankROM(spec)
     rom.setup(float(times[0]))
