@@ -9,8 +9,7 @@ maps one time code to one frame (real time for the CLI's stages, at 24 time code
 A stage without the fluid mesh (``--usd-color none``, ``UsdWriter(color_mesh=False)``) brings the
 fluid in as a point cloud, to which Blender applies no material. This script, after the import:
 
-- gives a point cloud (pressure, viridis) and the free-surface mesh (elevation) a material whose
-  colour reads their ``displayColor``;
+- gives a point cloud (pressure, viridis) a material whose colour reads its ``displayColor``;
 - remaps time so that the scene plays at 24 frames per second in real time (a Blender second is
   a simulated second: Time Stretching from the stage's time codes per second to 24);
 - adds a camera framing the tank and a sun, and renders one frame to a PNG if asked.
@@ -91,7 +90,7 @@ def main(argv: list[str]) -> int:
         scene.frame_end = int(math.ceil(scene.frame_end * 24.0 / tcps))
         mat = colour_material(bpy)
         for ob in bpy.data.objects:
-            if ob.type == "POINTCLOUD" or (ob.type == "MESH" and ob.name == "FreeSurface"):
+            if ob.type == "POINTCLOUD":
                 ob.data.materials.clear()
                 ob.data.materials.append(mat)
     shown = [ob for ob in bpy.data.objects if ob.type in ("POINTCLOUD", "MESH")]
