@@ -13,7 +13,9 @@ hash-grid cell (what reordering them would gain).
 ``preconditioners``: 8 steps from rest with each preconditioner, then the last
 PPE solved again 5 times from the previous step's pressure (the minimum
 time); iterations, time per solve, and the relative residual b - A x computed
-here against the one the CG reports.
+here against the one the CG reports. The multigrid's PPE is solved twice: with
+its coarse-correction factor (``amg_cpu.OVER_CORRECTION``) and as the plain
+V-cycle (factor 1, ``multigrid_plain``), in the same run.
 
 One thread (``numerics.threads = 1``); writes ``benchmarks/results/solver.json``.
 """
@@ -113,37 +115,48 @@ def locality(case: str, n: int, flow_time: float = 0.0) -> dict:
 
 def preconditioners(case: str, n: int) -> dict:
     from warp_isph import SolverConfig, SolverISPH
+    from warp_isph.kernels.amg_cpu import OVER_CORRECTION
 
     model, _ = make_model(case, 2, n, "cpu")
     out = {}
-    for pre in ("jacobi", "sgs", "multigrid"):
+    # the multigrid's PPE solved twice: with its over-correction and as the plain V-cycle (alpha = 1)
+    runs = [("jacobi", "jacobi", None), ("sgs", "sgs", None),
+            ("multigrid", "multigrid", (("multigrid_plain", 1.0), ("multigrid", OVER_CORRECTION)))]
+    for _name, pre, variants in runs:
         solver = SolverISPH(model, SolverConfig(ppe_preconditioner=pre, threads=1))
         s0, s1, ctl = model.state(), model.state(), model.control()
         for _ in range(8):
             solver.step(s0, s1, ctl, solver.stable_dt(s0, ctl))
             s0, s1 = s1, s0
         prev = s1.particle_p.numpy().astype(np.float64)
-        best = 1e9
-        for _ in range(5):
-            solver.cg.x.assign(prev)
-            t = time.perf_counter()
-            solver.cg.solve(solver.ppe_matrix())
-            best = min(best, time.perf_counter() - t)
-        st = solver.cg.stats()
-        mat = solver.ppe_matrix()
-        diag, offd, count, col = (a.numpy() for a in (mat.diag, mat.offd, mat.count, mat.col))
-        x, b = solver.cg.x.numpy(), solver.cg.b.numpy()
-        ax = diag * x + np.array([offd[i, :count[i]].astype(np.float64) @ x[col[i, :count[i]]] for i in range(len(x))])
-        out[pre] = {"iterations": st["last_iterations"], "ms_per_solve": 1e3 * best,
-                    "ms_per_iteration": 1e3 * best / max(1, st["last_iterations"]),
-                    "relative_residual": float(np.linalg.norm(b - ax) / np.linalg.norm(b)),
-                    "relative_residual_reported": st["last_relative_residual"]}
-        r = out[pre]
-        print(f"{case} {n:>7d} {pre:9s} {r['iterations']:4d} it  {r['ms_per_solve']:8.2f} ms/solve  "
-              f"{r['ms_per_iteration']:.3f} ms/it  |b-Ax|/|b| {r['relative_residual']:.3e} "
-              f"(reported {r['relative_residual_reported']:.3e})")
+        for name, alpha in variants or ((pre, None),):
+            if alpha is not None:
+                solver.cg.amg_correction = alpha
+            best = 1e9
+            for _ in range(5):
+                solver.cg.x.assign(prev)
+                t = time.perf_counter()
+                solver.cg.solve(solver.ppe_matrix())
+                best = min(best, time.perf_counter() - t)
+            st = solver.cg.stats()
+            mat = solver.ppe_matrix()
+            diag, offd, count, col = (a.numpy() for a in (mat.diag, mat.offd, mat.count, mat.col))
+            x, b = solver.cg.x.numpy(), solver.cg.b.numpy()
+            ax = diag * x + np.array([offd[i, :count[i]].astype(np.float64) @ x[col[i, :count[i]]]
+                                      for i in range(len(x))])
+            out[name] = {"iterations": st["last_iterations"], "ms_per_solve": 1e3 * best,
+                         "ms_per_iteration": 1e3 * best / max(1, st["last_iterations"]),
+                         "relative_residual": float(np.linalg.norm(b - ax) / np.linalg.norm(b)),
+                         "relative_residual_reported": st["last_relative_residual"]}
+            if alpha is not None:
+                out[name]["over_correction"] = alpha
+            r = out[name]
+            print(f"{case} {n:>7d} {name:15s} {r['iterations']:4d} it  {r['ms_per_solve']:8.2f} ms/solve  "
+                  f"{r['ms_per_iteration']:.3f} ms/it  |b-Ax|/|b| {r['relative_residual']:.3e} "
+                  f"(reported {r['relative_residual_reported']:.3e})")
     out["sgs_over_jacobi_time"] = out["sgs"]["ms_per_solve"] / out["jacobi"]["ms_per_solve"]
     out["multigrid_over_jacobi_time"] = out["multigrid"]["ms_per_solve"] / out["jacobi"]["ms_per_solve"]
+    out["multigrid_over_plain_time"] = out["multigrid"]["ms_per_solve"] / out["multigrid_plain"]["ms_per_solve"]
     out["multigrid_fallbacks"] = st["multigrid_fallbacks"]
     return out
 
@@ -168,7 +181,8 @@ def main(argv=None) -> int:
         report[key] = {"case": args.case, "size": parse_size(args.size),
                        **locality(args.case, parse_size(args.size), args.flow_time)}
     else:
-        report["preconditioners"] = {"case": args.case, "density_tolerance": 1e-5, "runs": {
+        report["preconditioners"] = {"case": args.case, "stop": "each preconditioner's default "
+                                     "(Jacobi and SGS: density 1e-5; multigrid: relative residual 1e-6)", "runs": {
             str(n): preconditioners(args.case, n) for n in (parse_size(s) for s in args.sizes.split(","))}}
     report["machine"] = machine_info("cpu")
     path.parent.mkdir(parents=True, exist_ok=True)

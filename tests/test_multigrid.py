@@ -80,3 +80,30 @@ def test_default_solve_is_the_multigrid_to_the_relative_residual_on_the_cpu():
     model = ModelBuilder(Tank(size=(0.1, 0.065)), spacing=0.005).fill(0.05).finalize("cpu")
     solver = SolverISPH(model, SolverConfig(threads=1))
     assert solver.cg.preconditioner == "multigrid" and solver.cg.sc.numpy()[7] == 0.0
+
+
+def test_over_corrected_cycle_solves_the_same_system_in_fewer_iterations():
+    """The prolonged coarse correction scaled by OVER_CORRECTION (kernels/amg_cpu.py) solves the
+    same PPE to the same relative residual as the plain V-cycle (alpha = 1), from zero, with the
+    same answer to the tolerance, in far fewer iterations: the staircase prolongation's coarse
+    correction is too small by about that factor. Measured on this 2D tank at 1.25 mm (4 k
+    fluid particles): 17 against 10; at least 1.4x fewer asserted (a factor that made the cycle
+    indefinite would stall the CG or fail it: the iteration limit counts as a failure)."""
+    from warp_isph.kernels.amg_cpu import OVER_CORRECTION
+
+    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.00125).fill(0.05).finalize("cpu")
+    _, _, solver = _steps(model, "multigrid")
+    out = {}
+    for alpha in (1.0, OVER_CORRECTION):
+        solver.cg.amg_correction = alpha
+        solver.cg.reset_stats()
+        solver.cg.x.zero_()
+        solver.cg.solve(solver.ppe_matrix())
+        st = solver.cg.stats()
+        assert st["failures"] == st["multigrid_fallbacks"] == 0
+        r = _residual(solver)
+        assert np.linalg.norm(r) / np.linalg.norm(solver.cg.b.numpy()) <= 1.01e-6
+        out[alpha] = (st["last_iterations"], solver.cg.x.numpy().copy())
+    (it_plain, x_plain), (it_over, x_over) = out[1.0], out[OVER_CORRECTION]
+    assert it_over * 1.4 <= it_plain
+    assert np.linalg.norm(x_over - x_plain) / np.linalg.norm(x_plain) < 1e-4

@@ -7,7 +7,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import cg as K
-from .kernels.amg_cpu import SCRATCH_INTS_PER_ROW, SCRATCH_REALS_PER_ROW, AMGScratch
+from .kernels.amg_cpu import OVER_CORRECTION, SCRATCH_INTS_PER_ROW, SCRATCH_REALS_PER_ROW, AMGScratch
 from .kernels.cg_cpu import CSRScratch, cg_solve_native
 from .kernels.reduce import sum_partials, sum_rows_partial
 from .kernels.types import PPEMatrix, struct_of
@@ -94,6 +94,8 @@ class JacobiPCG:
         # the multigrid's rows' positions and first cell (set_positions), its scratch, and the
         # empty scratch the native loop gets when it does not run the multigrid
         self._positions, self._cell, self._amg, self._amg_off = None, 0.0, None, None
+        # the V-cycle's coarse-correction factor (kernels/amg_cpu.py; a benchmark sets 1 to compare)
+        self.amg_correction = OVER_CORRECTION
         f64 = wp.float64
         self.x = wp.zeros(n, dtype=f64, device=device)
         self.b = wp.zeros(n, dtype=f64, device=device)
@@ -201,6 +203,7 @@ class JacobiPCG:
                                   ints=wp.zeros(SCRATCH_INTS_PER_ROW * self.n + 1024, dtype=wp.int32, device=dev),
                                   reals=wp.zeros(SCRATCH_REALS_PER_ROW * self.n + 1024, dtype=wp.float64, device=dev))
         self._amg.xs, self._amg.cell = self._positions, self._cell
+        self._amg.correction = float(self.amg_correction)
         return self._amg
 
     # -- statistics (host reads) --------------------------------------------

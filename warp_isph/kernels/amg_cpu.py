@@ -15,8 +15,20 @@ the fine level, where the smoothing solves them exactly.
 
 One application z = M^-1 r is a V-cycle from z = 0: a forward Gauss-Seidel sweep, the residual
 restricted (summed over each group), the coarse level's correction (the coarsest: ``COARSE_SWEEPS``
-symmetric Gauss-Seidel sweeps), prolonged (added to each member) and a backward sweep. The
-forward-before, backward-after sweeps make M symmetric, as CG needs.
+symmetric Gauss-Seidel sweeps), prolonged (``OVER_CORRECTION`` times it added to each member) and a
+backward sweep. The forward-before, backward-after sweeps make M symmetric, as CG needs.
+
+Over-correction: piecewise-constant prolongation represents a smooth error by a staircase, whose
+energy e^T A e is well above the smooth function's, so the coarse problem returns a correction
+too small (Braess 1995; Blaheta 1986; smoothed aggregation, Vanek, Mandel & Brezina 1996, smooths
+the prolongation instead, at a denser coarse matrix). Scaling the prolonged correction by
+alpha = 1.8 restores most of it. M stays symmetric positive definite for every alpha >= 0: with
+S the forward sweep's error propagator and C = I - alpha P B_c^-1 P^T A the scaled coarse
+correction (B_c the coarse levels' own SPD cycle), the cycle's error propagator is E = S* C S
+with C <= I in the A inner product, and ||S||_A < 1 makes I - E positive definite. Measured on
+the dam break's PPE after 8 steps, solved from the same warm start to the relative residual 1e-6
+(``python benchmarks/solver_bench.py preconditioners``, benchmarks/README.md): 17 / 26 / 45
+iterations at 10 k / 40 k / 160 k fluid particles with alpha = 1, 10 / 12 / 15 with 1.8.
 
 The setup (groups, coarse matrices) is redone for every solve, the matrix being new each step;
 its scratch lives in two arrays (:class:`AMGScratch`); when a level does not fit (a liquid spread
@@ -30,6 +42,8 @@ import warp as wp
 
 COARSEST = 48
 COARSE_SWEEPS = 8
+# the prolonged coarse correction's factor alpha (module docstring; 1: the plain V-cycle)
+OVER_CORRECTION = 1.8
 MAX_LEVELS = 16
 # the scratch per row (particle): ints (groups, cell tables, coarse columns) and float64 reals
 # (coarse values and vectors); a solve that needs more falls back to Jacobi
@@ -42,12 +56,14 @@ SCRATCH_BYTES_PER_ROW = 4 * SCRATCH_INTS_PER_ROW + 8 * SCRATCH_REALS_PER_ROW
 class AMGScratch:
     """The multigrid's scratch: ``ints`` (int32) and ``reals`` (float64), carved into the levels'
     groups, tables and matrices per solve; ``xs`` the predicted positions [m] (vec3, n), ``cell``
-    the first level's cell size [m] (0: no multigrid)."""
+    the first level's cell size [m] (0: no multigrid), ``correction`` the factor of the prolonged
+    coarse correction (:data:`OVER_CORRECTION`)."""
 
     ints: wp.array(dtype=wp.int32)
     reals: wp.array(dtype=wp.float64)
     xs: wp.array(dtype=wp.vec3)
     cell: float
+    correction: float
 
 
 AMG_SNIPPET = r"""
@@ -208,11 +224,12 @@ auto amg_apply = [&]() {
             if (ag[i] >= 0) Bc[ag[i]] += minus_offdiag(l, i, Bv[i] - Dg[i] * Xv[i], Xv);
     }
     for (int s = 0; s < %(COARSE_SWEEPS)d; ++s) { gs(nlev - 1, true); gs(nlev - 1, false); }
+    const double alpha_c = (double)amg.correction;
     for (int l = nlev - 2; l >= 0; --l) {
         const int nl = LN[l];
         double* Xv = AR + LX[l]; const double* Xc = AR + LX[l + 1];
         const int* ag = AI + LA[l];
-        for (int i = 0; i < nl; ++i) if (ag[i] >= 0) Xv[i] += Xc[ag[i]];
+        for (int i = 0; i < nl; ++i) if (ag[i] >= 0) Xv[i] += alpha_c * Xc[ag[i]];
         gs(l, false);
     }
     for (int i = 0; i < nn; ++i) Z[i] = AR[LX[0] + i];
