@@ -275,7 +275,8 @@ class SolverISPH:
         sf = self.surface
         measure = self.ratio
         if self.scheme.free_surface == "divergence":
-            self.rows.launch(KS.div_position, n, [star, self.volume, pr],
+            # the fluid rows only: the wall rows' classification does not read it
+            self.rows.launch(KS.div_position, nf, [star, self.volume, pr],
                              [self.surface_measure])
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,

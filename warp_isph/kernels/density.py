@@ -30,8 +30,11 @@ def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.arra
     sw = float(0.0)
     d = float(0.0)
     nf = int(0)
-    for k in range(pr.count[i]):
+    kn = pr.count[i]
+    k = int(0)
+    while k < kn:
         j = pr.index[i, k]
+        k += 1
         rij = xi - star.x[j]
         if beyond_support(rij, sph.inv_h):
             continue
@@ -54,14 +57,19 @@ def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.arra
 @wp.kernel
 def div_position(offset: int, star: Fields, volume: wp.array(dtype=float), pr: Pairs, out: wp.array(dtype=float)):
     """div r = -sum_j V_j r_ij . grad_i W_ij (= dimension inside the liquid); V from
-    :func:`particle_volume`."""
+    :func:`particle_volume`. The pairs beyond the support add exactly 0 and are skipped."""
     i = wp.tid() + offset
     sph = pr.sph
     xi = star.x[i]
     s = float(0.0)
-    for k in range(pr.count[i]):
+    kn = pr.count[i]
+    k = int(0)
+    while k < kn:
         j = pr.index[i, k]
+        k += 1
         rij = xi - star.x[j]
+        if beyond_support(rij, sph.inv_h):
+            continue
         r2 = wp.dot(rij, rij)
         s -= volume[j] * r2 * kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
     out[i] = s

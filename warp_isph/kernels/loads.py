@@ -47,8 +47,11 @@ def wall_loads(offset: int, s: Fields, star: Fields, p: wp.array(dtype=float), x
     pi_term = p[i] / (sph.rho_ref * sph.rho_ref)
     fp = wp.vec3(0.0, 0.0, 0.0)
     fv = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(pr.count[i]):
+    kn = pr.count[i]
+    k = int(0)
+    while k < kn:
         j = pr.index[i, k]
+        k += 1
         if j < pr.n_fluid:
             # pressure pair at the predicted positions (walls do not move)
             rho_j = star.rho[j]

@@ -73,8 +73,11 @@ def assemble_ppe(offset: int, star: Fields, pr: Pairs, dirichlet: wp.array(dtype
     m = int(0)
     neumann = wall_neumann != 0 and i >= pr.n_fluid
     bn = float(0.0)
-    for k in range(count):
+    kn = count
+    k = int(0)
+    while k < kn:
         j = pr.index[i, k]
+        k += 1
         dj = dirichlet[j]
         if dj == ROW_OUT:
             continue

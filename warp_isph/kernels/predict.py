@@ -43,8 +43,11 @@ def predict(offset: int, s: Fields, pr: Pairs, nu: float, frame: wp.array(dtype=
     rho_i = s.rho[i]
     a = wp.vec3(0.0, 0.0, 0.0)
     if nu > 0.0:
-        for k in range(pr.count[i]):
+        kn = pr.count[i]
+        k = int(0)
+        while k < kn:
             j = pr.index[i, k]
+            k += 1
             rij = xi - s.x[j]
             if beyond_support(rij, sph.inv_h):
                 continue
@@ -95,8 +98,11 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
     xi = star.x[i]
     pi_term = p_term[i]
     a = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(pr.count[i]):
+    kn = pr.count[i]
+    k = int(0)
+    while k < kn:
         j = pr.index[i, k]
+        k += 1
         rij = xi - star.x[j]
         a -= sph.mass * (pi_term + p_term[j]) * kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
     vn = star.v[i] + a * dt[0]

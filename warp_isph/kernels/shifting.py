@@ -45,8 +45,11 @@ def shift_compute(offset: int, s: Fields, volume: wp.array(dtype=float), pr: Pai
     gu2 = wp.vec3(0.0, 0.0, 0.0)
     near = dirichlet[i] != ROW_UNKNOWN
     inv_wdx = 1.0 / w_dx
-    for k in range(pr.count[i]):
+    kn = pr.count[i]
+    k = int(0)
+    while k < kn:
         j = pr.index[i, k]
+        k += 1
         if j < pr.n_fluid and dirichlet[j] != ROW_UNKNOWN:
             near = True
         rij = xi - s.x[j]

@@ -43,8 +43,11 @@ def classify(ratio: wp.array(dtype=float), surface_measure: wp.array(dtype=float
         return
     active = fluid_neighbours[i] > 0
     if not active and via_walls != 0:
-        for k in range(pr.count[i]):
+        kn = pr.count[i]
+        k = int(0)
+        while k < kn:
             j = pr.index[i, k]
+            k += 1
             if j >= pr.n_fluid and fluid_neighbours[j] > 0:
                 active = True
     if active:
@@ -62,8 +65,11 @@ def classify_near_surface(ratio: wp.array(dtype=float), pr: Pairs, threshold: fl
     i = wp.tid()
     if i >= pr.n_fluid or dirichlet[i] != ROW_UNKNOWN or ratio[i] >= threshold:
         return
-    for k in range(pr.count[i]):
+    kn = pr.count[i]
+    k = int(0)
+    while k < kn:
         j = pr.index[i, k]
+        k += 1
         if j < pr.n_fluid and dirichlet[j] == ROW_SURFACE:
             dirichlet[i] = wp.int32(ROW_NEAR_SURFACE)
             return
@@ -98,8 +104,11 @@ def surface_pressure(star: Fields, dirichlet: wp.array(dtype=wp.int32), pr: Pair
     depth = spacing * wp.clamp(0.5 + (liquid[i] - r_top) / (r_second - r_top), 0.0, 2.0)
     xi = star.x[i]
     c = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(pr.count[i]):
+    kn = pr.count[i]
+    k = int(0)
+    while k < kn:
         j = pr.index[i, k]
+        k += 1
         c += kernel_grad(xi - star.x[j], sph.inv_h, sph.alpha, sph.kind)
     c = c * (sph.mass / sph.rho_ref)
     lc = wp.length(c)
