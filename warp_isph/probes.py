@@ -45,9 +45,10 @@ class ProbeSet:
     """Evaluates a fixed set of probes on a state; buffers are allocated once.
 
     Elevation: the liquid colour function c = sum_j V_j W is sampled every
-    spacing/4 up the probe line; the surface is the topmost c = 1/2 crossing
-    (linear interpolation), which for a lattice lies half a spacing above the
-    top particle centres, where the liquid's volume ends.
+    spacing/4 up the probe line, from its top down to the first crossing; the
+    surface is the topmost c = 1/2 crossing (linear interpolation), which for
+    a lattice lies half a spacing above the top particle centres, where the
+    liquid's volume ends.
 
     ``solver`` supplies the model, hash grid and kernel; ``waves``, ``pressures`` the probes.
     """
@@ -67,7 +68,6 @@ class ProbeSet:
             for ax, val in zip(axes, pr.position):
                 base[k, ax] = val
         self._base = wp.array(base, dtype=wp.vec3, device=dev)
-        self._samples = wp.zeros((len(base), self.n_samples), dtype=float, device=dev)
         self._surface = wp.zeros(len(base), dtype=float, device=dev)
         pts = np.array([p.position for p in self.pressures] or [[0.0, 0.0, 0.0]], dtype=np.float32)
         self._points = wp.array(pts, dtype=wp.vec3, device=dev)
@@ -86,12 +86,10 @@ class ProbeSet:
         s.grid.build(state.particle_x, s.cell_size)
         out: dict[str, float] = {}
         if self.waves:
-            wp.launch(KP.colour_samples, dim=(len(self.waves), self.n_samples),
+            wp.launch(KP.surface_heights, dim=len(self.waves),
                       inputs=[s.grid.id, state.particle_x, m.n_fluid, s.sph, self._base, wp.vec3(0.0, 0.0, 1.0),
-                              self.dz],
-                      outputs=[self._samples], device=m.device)
-            wp.launch(KP.surface_from_samples, dim=len(self.waves),
-                      inputs=[self._samples, self.n_samples, self.dz], outputs=[self._surface], device=m.device)
+                              self.dz, self.n_samples],
+                      outputs=[self._surface], device=m.device)
             z = self._surface.numpy()
             for k, pr in enumerate(self.waves):
                 out[pr.name] = float(z[k] - m.still_water_level) if z[k] >= 0.0 else float("nan")

@@ -13,18 +13,9 @@ def wall_corrected_colour(c: float, c_wall: float):
     return c / wp.max(1.0 - c_wall, 0.25)
 
 
-@wp.kernel
-def colour_samples(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    n_fluid: int,
-    sph: SphConstants,
-    base: wp.array(dtype=wp.vec3),
-    up: wp.vec3,
-    dz: float,
-    out: wp.array2d(dtype=float),
-):
-    """Liquid colour function c = sum_j V_j W at sample s of probe line p.
+@wp.func
+def colour_at(grid: wp.uint64, x: wp.array(dtype=wp.vec3), n_fluid: int, sph: SphConstants, q: wp.vec3) -> float:
+    """Liquid colour function c = sum_j V_j W at the point ``q``, wall-corrected.
 
     V_j = m / rho_ref, the particle's volume in the incompressible liquid (``sph``: the pair
     constants; ``eta2`` is not read).
@@ -38,8 +29,6 @@ def colour_samples(
     Without it a probe line within 2h of a wall read the surface low (on still water in the
     pitch-3d tank, 1.2 spacings from an end wall: 7 mm = 0.17 dx; 22 mm in a corner).
     """
-    p, s = wp.tid()
-    q = base[p] + up * (dz * float(s))
     radius = 2.0 / sph.inv_h
     c = float(0.0)
     c_wall = float(0.0)
@@ -51,28 +40,54 @@ def colour_samples(
             c += w
         else:
             c_wall += w
-    out[p, s] = wall_corrected_colour(c, c_wall)
+    return wall_corrected_colour(c, c_wall)
 
 
 @wp.kernel
-def surface_from_samples(
-    samples: wp.array2d(dtype=float),
-    n_samples: int,
+def colour_samples(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    n_fluid: int,
+    sph: SphConstants,
+    base: wp.array(dtype=wp.vec3),
+    up: wp.vec3,
     dz: float,
+    out: wp.array2d(dtype=float),
+):
+    """:func:`colour_at` at sample s of line p, base[p] + up dz s (the USD free-surface mesh's grid)."""
+    p, s = wp.tid()
+    out[p, s] = colour_at(grid, x, n_fluid, sph, base[p] + up * (dz * float(s)))
+
+
+@wp.kernel
+def surface_heights(
+    grid: wp.uint64,
+    x: wp.array(dtype=wp.vec3),
+    n_fluid: int,
+    sph: SphConstants,
+    base: wp.array(dtype=wp.vec3),
+    up: wp.vec3,
+    dz: float,
+    n_samples: int,
     out: wp.array(dtype=float),
 ):
-    """Height (above the line's base) of the topmost crossing of c = 1/2; -1 if dry."""
+    """Height above the base of probe line p of the topmost crossing of c = 1/2 (:func:`colour_at`,
+    sampled every ``dz`` from the base, ``n_samples`` samples, interpolated linearly); the top of
+    the line where its top sample is wet; -1 if dry. The samples are taken from the top down and
+    stop at the crossing: only the line's dry part above the surface is sampled."""
     p = wp.tid()
+    top = colour_at(grid, x, n_fluid, sph, base[p] + up * (dz * float(n_samples - 1)))
+    hi = top
     z = float(-1.0)
     s = n_samples - 1
     while s > 0:
-        hi = samples[p, s]
-        lo = samples[p, s - 1]
+        lo = colour_at(grid, x, n_fluid, sph, base[p] + up * (dz * float(s - 1)))
         if lo >= 0.5 and hi < 0.5:
             z = dz * (float(s - 1) + (lo - 0.5) / (lo - hi))
             break
+        hi = lo
         s -= 1
-    if z < 0.0 and samples[p, n_samples - 1] >= 0.5:
+    if z < 0.0 and top >= 0.5:
         z = dz * float(n_samples - 1)
     out[p] = z
 
@@ -101,7 +116,7 @@ def point_pressure(
     gradient along it.
 
     Dry: the liquid colour at q, c = sum_fluid V W / (1 - sum_wall V W) (V = m / rho_ref, see
-    :func:`colour_samples`), is below 1/2, i.e. q lies above the free surface.
+    :func:`colour_at`), is below 1/2, i.e. q lies above the free surface.
     """
     p = wp.tid()
     q = points[p]
