@@ -190,13 +190,13 @@ class SolverConfig:
             device); ``"sgs"``, symmetric Gauss-Seidel by Eisenstat's trick,
             CPU only (sequential): 2.1-2.3x fewer iterations at 0.8-0.97x the
             time per solve; or ``"multigrid"``, an aggregation multigrid
-            V-cycle (:mod:`warp_isph.kernels.amg_cpu`), CPU only: 15x / 21x /
-            20x fewer iterations and 2.4x / 3.5x / 3.7x faster solves at 10 k /
-            40 k / 160 k fluid particles of the dam break (benchmarks/README.md).
-            Solved to the relative residual alone, the multigrid's step costs
-            1.3x / 1.4x / 0.6x the Jacobi CG's at its density stop on the seed
-            case (5 k) / the 40 k / 160 k dam break, with 3.1x less
-            high-frequency noise on the horizontal load (docs/PERFORMANCE.md).
+            V-cycle, its coarse correction over-corrected
+            (:mod:`warp_isph.kernels.amg_cpu`), CPU only: on the dam break's PPE
+            at 10 k / 40 k / 160 k fluid particles 10 / 12 / 15 iterations to
+            the relative residual 1e-6, 1.2x / 2.0x / 3.7x faster than the
+            Jacobi CG's 60 / 128 / 293 to its density stop (benchmarks/README.md),
+            with 3x less high-frequency noise on the horizontal load
+            (docs/PERFORMANCE.md).
         cfl: Courant factor of eq. (25), dt <= cfl * l0 / V_max [-].
         dt_max: upper bound of the adaptive time step [s].
         side_wall_damping: gamma [1/s] of a linear drag -gamma u (u relative
