@@ -13,7 +13,13 @@ Faltinsen's x, left wall at y = -L/2).
    L from the wall; the series at the wall itself is reported too). Targets:
    RMS(SPH - series) / RMS(series) < 10 % over 0-8 s; phase: the lag of the
    cross-correlation maximum within +-0.05 s (this script's criterion: under
-   3 % of the forcing period, 5 % of T1).
+   3 % of the forcing period, 5 % of T1). Beside it, what the linear series
+   describes (:func:`linear_parts`): the probes' antisymmetric part, their
+   symmetric part (the even modes of second order, absent from the series),
+   and the liquid's centre of gravity along y against the series' integral
+   (no probe), with its free first mode's frequency and damping fitted; the
+   same at other amplitudes (``--amplitudes``, default 2.5 and 10 mm): a
+   second-order part grows as A^2, a linear error stays the same fraction.
 2. sigma = 0.5 omega_1, the same A (small: the wave is ~1.5 mm), ramped in
    over 2 forcing periods and run to 12.5 s: the horizontal force amplitude
    at the forcing frequency (least-squares fit of sin/cos at sigma plus the
@@ -31,7 +37,7 @@ reported: it is the part of the error that is the start, not the solver.
 Force sign: warp_isph reports the force of the liquid on the tank; for a
 rigid liquid that is -m_l X'' = m_l sigma^2 A sin(sigma t), the formula's sign.
 
-    python validation/sway_sloshing.py [--reuse] [--spacing DX]
+    python validation/sway_sloshing.py [--reuse] [--spacing DX] [--amplitudes A1,A2]
 
 Writes validation/results/sway_sloshing.json and sway_sloshing.png; the runs
 go to runs/validation/ (``--reuse`` re-reads completed runs found there).
@@ -51,89 +57,18 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
-from warp_isph.analysis import fit_forced_harmonic, linear_sway_force_ratio  # noqa: E402
+from sway_theory import (AMP, L, M_LIQUID, OMEGA_1, SIGMA_MODES, fit_damping, fit_free_mode,  # noqa: E402
+                         linear_response, series_cog, series_eta, steady_force_ratio)
+from warp_isph.analysis import fit_forced_harmonic  # noqa: E402
 from warp_isph.figures import save_figure, subplots  # noqa: E402
 
 log = logging.getLogger("validation.sway_sloshing")
 
-G, RHO = 9.81, 1000.0
-L, DEPTH, AMP = 0.57, 0.15, 0.005
-N_MODES = 200
 PROBE_Y = -0.2565                   # the case's left probe, 0.05 L from the wall
 RATIO_1, RATIO_2 = 0.583, 0.5
 T_END_1 = 8.0
 RAMP_PERIODS_2, FIT_PERIODS_2 = 2, 4
 RMS_TARGET, LAG_TARGET, FORCE_TARGET = 0.10, 0.05, 0.03
-
-I_MODES = 2 * np.arange(N_MODES) + 1
-K_MODES = I_MODES * math.pi / L
-SIGMA_MODES = np.sqrt(G * K_MODES * np.tanh(K_MODES * DEPTH))
-OMEGA_1 = float(SIGMA_MODES[0])
-C_MODES = 4.0 * L * SIGMA_MODES**2 / (G * I_MODES**2 * math.pi**2)     # eta_i'' + s_i^2 eta_i = C_i X''
-M_LIQUID = RHO * L * DEPTH
-
-
-def series_eta(t, sigma, x_from_wall: float = 0.0, amp: float = AMP) -> np.ndarray:
-    """Faltinsen's linear series [m] at distance x_from_wall from the left wall (x + L/2)."""
-    t = np.atleast_1d(np.asarray(t, dtype=np.float64))[:, None]
-    s = SIGMA_MODES
-    coef = C_MODES * amp * sigma / (s**2 - sigma**2) * np.cos(K_MODES * x_from_wall)
-    return (coef * (s * np.sin(s * t) - sigma * np.sin(sigma * t))).sum(axis=1)
-
-
-def steady_force_ratio(sigma: float) -> float:
-    """F / (m_l sigma^2 A) of the steady linear solution."""
-    return linear_sway_force_ratio(sigma, L, DEPTH, G, N_MODES)
-
-
-def linear_response(motion, t_end: float, x_from_wall: float, dt: float = 2.0e-4):
-    """Linear modal response to the prescribed motion (any start): returns t, eta(x_from_wall), force.
-
-    Modes a_i'' + sigma_i^2 a_i = C_i X''(t) from a_i = a_i' = 0 (the liquid at rest
-    with the tank at rest), X'' piecewise linear between samples, integrated exactly
-    (Duhamel); eta = sum a_i cos(k_i x'), force of the liquid on the tank
-    F = -m_l X'' + sum (2 rho L^2 / (pi^2 i^2)) a_i'' (per unit breadth).
-    """
-    t = np.arange(0.0, t_end + 0.5 * dt, dt)
-    acc = np.array([motion.sample(float(tt)).acc[1] for tt in t])          # sway acceleration, earth y
-    s, c = SIGMA_MODES, C_MODES
-    cs, sn = np.cos(s * dt), np.sin(s * dt)
-    a, v = np.zeros_like(s), np.zeros_like(s)
-    modes = np.zeros((len(t), len(s)))
-    for n in range(1, len(t)):          # exact propagation of (a, a') for a forcing linear in time
-        f0, f1 = c * acc[n - 1], c * acc[n]
-        pv = (f1 - f0) / dt / s**2      # particular solution (f0 + slope tau) / s^2 and its slope
-        ha, hv = a - f0 / s**2, v - pv
-        a = f1 / s**2 + ha * cs + hv / s * sn
-        v = pv - ha * s * sn + hv * cs
-        modes[n] = a
-    eta = modes @ np.cos(K_MODES * x_from_wall)
-    weights = 2.0 * RHO * L**2 / (math.pi**2 * I_MODES**2)
-    force = -M_LIQUID * acc + (c[None, :] * acc[:, None] - s[None, :]**2 * modes) @ weights
-    return t, eta, force
-
-
-def damped_series(t, sigma, x_from_wall: float, zeta: float, freq_scale: float = 1.0, modes: int = 50):
-    """The series with its free oscillations damped (modal damping ratio zeta) and the free
-    first mode's frequency scaled: a two-parameter picture of a numerical solution."""
-    tt = np.atleast_1d(t)[:, None]
-    s = SIGMA_MODES[:modes].copy()
-    s[0] *= freq_scale
-    coef = C_MODES[:modes] * AMP * sigma / (s**2 - sigma**2) * np.cos(K_MODES[:modes] * x_from_wall)
-    return (coef * (s * np.sin(s * tt) * np.exp(-zeta * s * tt) - sigma * np.sin(sigma * tt))).sum(axis=1)
-
-
-def fit_damping(t, eta, sigma, x_from_wall: float) -> dict:
-    """Damping ratio and first-mode frequency ratio of the damped series closest to eta (RMS)."""
-    best = None
-    for zeta in np.arange(0.0, 0.0401, 0.001):
-        for fs in np.arange(0.97, 1.0301, 0.001):
-            r = float(np.sqrt(np.mean((eta - damped_series(t, sigma, x_from_wall, zeta, fs)) ** 2)))
-            if best is None or r < best[0]:
-                best = (r, zeta, fs)
-    r, zeta, fs = best
-    return {"zeta": float(zeta), "amplitude_loss_per_period": float(1.0 - math.exp(-2.0 * math.pi * zeta)),
-            "mode_1_frequency_ratio": float(fs), "residual_rms_rel": r / float(np.sqrt(np.mean(eta**2)))}
 
 
 def xcorr_lag(t, a, b, max_lag: float = 0.3) -> float:
@@ -183,9 +118,9 @@ def elevation_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str 
     pr = common.read_csv(out / "probes.csv")
     t, eta_sph = pr["time"], pr["left"]
     # the probe's still-water reading (once the densities are the summation densities); see the note
-    offset = float(common.still_water_probes("sway-sloshing", over)["left"])
+    offsets = common.still_water_probes("sway-sloshing", over)
+    offset = float(offsets["left"])
     offset_t0 = float(eta_sph[0])
-    mean_level = 0.5 * (pr["left"] + pr["right"]) - offset
     eta_sph = eta_sph - offset
     sigma = RATIO_1 * OMEGA_1
     x_probe = PROBE_Y + 0.5 * L
@@ -207,7 +142,6 @@ def elevation_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str 
         "probe_y_m": PROBE_Y, "probe_still_water_offset_m": offset, "probe_reading_t0_m": offset_t0,
         "probe_offset_note": "subtracted: the wave probe's reading on still water after 3 steps (the colour "
                              "function uses the particles' summation density, deficient at the surface)",
-        "mean_level_rms_mm": float(1000 * np.sqrt(np.nanmean(mean_level**2))),
         "rms_series_mm": 1000 * rms(eta_series), "rms_sph_mm": 1000 * rms(eta_sph),
         "rms_diff_mm": 1000 * rms(eta_sph - eta_series),
         "rms_diff_rel": rel,
@@ -223,11 +157,8 @@ def elevation_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str 
     for name, sel in (("first_half_rms_diff_rel", t <= 0.5 * T_END_1), ("second_half_rms_diff_rel", t > 0.5 * T_END_1)):
         s = sel & ok
         res[name] = float(np.sqrt(np.mean((eta_sph[s] - eta_series[s]) ** 2)) / np.sqrt(np.mean(eta_series[s] ** 2)))
-    # diagnostic: the antisymmetric part (left - right) / 2 holds the odd modes of the linear
-    # series and none of the probes' common still-water bias or the even (second-order) modes
+    res.update(linear_parts(out, pr, 0.5 * (offset + float(offsets["right"])), sigma, x_probe, AMP))
     anti = 0.5 * (pr["left"] - pr["right"])
-    res["antisymmetric_rms_diff_rel"] = rms(anti - eta_series) / rms(eta_series)
-    res["antisymmetric_xcorr_lag_s"] = xcorr_lag(t[ok], eta_series[ok], anti[ok])
     for name, sel in (("first_half", t <= 0.5 * T_END_1), ("second_half", t > 0.5 * T_END_1)):
         s = sel & ok
         ratio = np.sqrt(np.mean(eta_sph[s] ** 2) / np.mean(eta_series[s] ** 2))
@@ -237,8 +168,56 @@ def elevation_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str 
                                      "(ratio zeta) and the first mode's frequency scaled: the solver's numerical "
                                      "damping and frequency error at this spacing")
     res["max_volume_change"] = summ.get("max_volume_change")
+    res["wall_crossings_safeguarded"] = summ.get("wall_crossings_safeguarded")
     series = {"t": t, "sph": np.where(t > 0.0, eta_sph, np.nan), "series": eta_series, "wall": eta_wall, "linear_ramped": eta_lin}
     return {"summary": res, "series": series}
+
+
+def linear_parts(out: Path, pr: dict, offset: float, sigma: float, x_probe: float, amp: float) -> dict:
+    """The record against what the linear series describes. The series holds the odd modes alone,
+    antisymmetric about the tank's centre: the probes' antisymmetric part (left - right) / 2 is its
+    counterpart; their symmetric part (left + right) / 2, less the still-water offset, holds the
+    even modes a swayed tank gets at second order (growing as amp^2) and the probes' common error.
+    The liquid's centre of gravity along y (loads.csv) is the series' integral counterpart, free of
+    any probe: its difference from the series and a fit of its free first mode (frequency, damping)."""
+    t = pr["time"]
+    ok = np.isfinite(pr["left"]) & np.isfinite(pr["right"]) & (t > 0.0)
+    rms = lambda v: float(np.sqrt(np.mean(v[ok] ** 2)))  # noqa: E731
+    eta_series = series_eta(t, sigma, x_probe, amp=amp)
+    anti = 0.5 * (pr["left"] - pr["right"])
+    even = 0.5 * (pr["left"] + pr["right"]) - offset
+    ld = common.read_csv(out / "loads.csv")
+    tl, cog = ld["time"], ld["cog_y"] - ld["cog_y"][0]
+    cog_series = series_cog(tl, sigma, amp)
+    okl = tl > 0.0
+    half = tl <= 0.5 * T_END_1
+    rel = lambda a, b, m: float(np.sqrt(np.mean((a[m] - b[m]) ** 2) / np.mean(b[m] ** 2)))  # noqa: E731
+    return {"amplitude_m": amp,
+            "antisymmetric_rms_diff_rel": rms(anti - eta_series) / rms(eta_series),
+            "antisymmetric_xcorr_lag_s": xcorr_lag(t[ok], eta_series[ok], anti[ok]),
+            "symmetric_rms_mm": 1000 * rms(even), "symmetric_rms_rel_to_series": rms(even) / rms(eta_series),
+            "cog_rms_series_mm": 1000 * float(np.sqrt(np.mean(cog_series[okl] ** 2))),
+            "cog_rms_diff_rel": rel(cog, cog_series, okl),
+            "cog_first_half_rms_diff_rel": rel(cog, cog_series, okl & half),
+            "cog_second_half_rms_diff_rel": rel(cog, cog_series, okl & ~half),
+            "cog_free_mode_fit": fit_free_mode(tl[okl], cog[okl], sigma, amp)}
+
+
+def amplitude_scan(spacing: float, amps: list[float], reuse: bool, extra: list[str], tag: str) -> list[dict]:
+    """:func:`linear_parts` of the elevation run at other sway amplitudes (the same case otherwise)."""
+    rows = []
+    sigma, x_probe = RATIO_1 * OMEGA_1, PROBE_Y + 0.5 * L
+    for amp in amps:
+        over = [f"numerics.spacing={spacing}", f"numerics.end_time={T_END_1}", f"motion.amplitude={amp}", *extra]
+        out, summ, wall = common.run("sway-sloshing", over,
+                                     run_name("sway-sloshing", spacing, f"A{1000 * amp:g}mm" + (f"-{tag}" if tag else "")),
+                                     reuse)
+        pr = common.read_csv(out / "probes.csv")
+        offset = 0.5 * sum(float(v) for v in common.still_water_probes("sway-sloshing", over).values())
+        row = linear_parts(out, pr, offset, sigma, x_probe, amp)
+        row.update(wall_time_s=wall, wall_crossings_safeguarded=summ.get("wall_crossings_safeguarded"))
+        rows.append(row)
+    return rows
 
 
 def force_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str = "") -> dict:
@@ -317,6 +296,8 @@ def main(argv=None) -> int:
     p.add_argument("--spacing", type=float, default=0.005, help="particle spacing [m] (default: the case's 5 mm)")
     p.add_argument("--reuse", action="store_true", help="analyse completed runs in runs/validation/")
     p.add_argument("--skip-force", action="store_true", help="only the elevation run")
+    p.add_argument("--amplitudes", default="0.0025,0.01",
+                   help="other sway amplitudes [m] of the elevation run, comma list ('' for none)")
     common.add_variant_options(p)
     args = common.start(p, argv)
     t0 = time.perf_counter()
@@ -331,6 +312,14 @@ def main(argv=None) -> int:
               "frames": "tank frame y-z section; sway along +y; force of the liquid on the tank, tank axes",
               "reference_check": ref, "elevation": e}
     passed = ref["agrees_with_table"] and e["rms_pass"] and e["phase_pass"]
+    amps = [float(a) for a in args.amplitudes.split(",") if a.strip()]
+    if amps:
+        result["amplitude_scan"] = scan = amplitude_scan(args.spacing, amps, args.reuse, args.extra, args.tag)
+        for r in scan:
+            log.info("A = %g mm: antisymmetric part %.1f %%, symmetric part %.3f mm RMS, centre of gravity %.1f %%; "
+                     "mode 1 %+.2f %%, zeta %.4f", 1000 * r["amplitude_m"], 100 * r["antisymmetric_rms_diff_rel"],
+                     r["symmetric_rms_mm"], 100 * r["cog_rms_diff_rel"],
+                     100 * (r["cog_free_mode_fit"]["mode_1_frequency_ratio"] - 1), r["cog_free_mode_fit"]["zeta"])
     fo = None
     if not args.skip_force:
         fo = force_part(args.spacing, args.reuse, args.extra, args.tag)

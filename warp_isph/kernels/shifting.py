@@ -1,5 +1,5 @@
-"""Particle shifting (optional; off by default): Fickian shifting of Lind et al. (2012)
-with the velocity-scaled diffusion coefficient of Skillen et al. (2013).
+"""Particle shifting (the default scheme's A = 2; the seed's recipe has none): Fickian shifting of
+Lind et al. (2012) with the velocity-scaled diffusion coefficient of Skillen et al. (2013).
 
 Projection ISPH moves particles along streamlines; where streamlines crowd
 (jets along walls, impacts) particles pair up and leave holes, and the PPE
