@@ -57,8 +57,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
-from sway_theory import (AMP, L, M_LIQUID, OMEGA_1, SIGMA_MODES, fit_damping, fit_free_mode,  # noqa: E402
-                         linear_response, series_cog, series_eta, steady_force_ratio)
+from sway_theory import (AMP, L, M_LIQUID, OMEGA_1, OMEGA_2, SIGMA_MODES, fit_damping, fit_free_mode,  # noqa: E402
+                         linear_response, series_cog, series_eta, spectral_peak, steady_force_ratio)
 from warp_isph.analysis import fit_forced_harmonic  # noqa: E402
 from warp_isph.figures import save_figure, subplots  # noqa: E402
 
@@ -177,7 +177,8 @@ def linear_parts(out: Path, pr: dict, offset: float, sigma: float, x_probe: floa
     """The record against what the linear series describes. The series holds the odd modes alone,
     antisymmetric about the tank's centre: the probes' antisymmetric part (left - right) / 2 is its
     counterpart; their symmetric part (left + right) / 2, less the still-water offset, holds the
-    even modes a swayed tank gets at second order (growing as amp^2) and the probes' common error.
+    even modes a swayed tank gets at second order (growing as amp^2) and the probes' common error;
+    its spectrum says which (the share of its energy within 25 % of the first even mode's omega_2).
     The liquid's centre of gravity along y (loads.csv) is the series' integral counterpart, free of
     any probe: its difference from the series and a fit of its free first mode (frequency, damping)."""
     t = pr["time"]
@@ -196,6 +197,10 @@ def linear_parts(out: Path, pr: dict, offset: float, sigma: float, x_probe: floa
             "antisymmetric_rms_diff_rel": rms(anti - eta_series) / rms(eta_series),
             "antisymmetric_xcorr_lag_s": xcorr_lag(t[ok], eta_series[ok], anti[ok]),
             "symmetric_rms_mm": 1000 * rms(even), "symmetric_rms_rel_to_series": rms(even) / rms(eta_series),
+            # second order: the first even mode (omega_2), forced near the sum of the forcing and the
+            # free first mode's frequencies (sigma + omega_1 = 0.96 omega_2 here)
+            "symmetric_spectrum": {**spectral_peak(t[ok], even[ok], (0.75 * OMEGA_2, 1.25 * OMEGA_2)),
+                                   "omega_2_rad_s": OMEGA_2, "sigma_plus_omega_1_rad_s": sigma + OMEGA_1},
             "cog_rms_series_mm": 1000 * float(np.sqrt(np.mean(cog_series[okl] ** 2))),
             "cog_rms_diff_rel": rel(cog, cog_series, okl),
             "cog_first_half_rms_diff_rel": rel(cog, cog_series, okl & half),
@@ -316,9 +321,11 @@ def main(argv=None) -> int:
     if amps:
         result["amplitude_scan"] = scan = amplitude_scan(args.spacing, amps, args.reuse, args.extra, args.tag)
         for r in scan:
-            log.info("A = %g mm: antisymmetric part %.1f %%, symmetric part %.3f mm RMS, centre of gravity %.1f %%; "
-                     "mode 1 %+.2f %%, zeta %.4f", 1000 * r["amplitude_m"], 100 * r["antisymmetric_rms_diff_rel"],
-                     r["symmetric_rms_mm"], 100 * r["cog_rms_diff_rel"],
+            sp = r["symmetric_spectrum"]
+            log.info("A = %g mm: antisymmetric part %.1f %%, symmetric part %.3f mm RMS (%.0f %% of it near "
+                     "omega_2 = %.2f rad/s, peak %.2f), centre of gravity %.1f %%; mode 1 %+.2f %%, zeta %.4f",
+                     1000 * r["amplitude_m"], 100 * r["antisymmetric_rms_diff_rel"], r["symmetric_rms_mm"],
+                     100 * sp["band_energy_share"], sp["omega_2_rad_s"], sp["peak_rad_s"], 100 * r["cog_rms_diff_rel"],
                      100 * (r["cog_free_mode_fit"]["mode_1_frequency_ratio"] - 1), r["cog_free_mode_fit"]["zeta"])
     fo = None
     if not args.skip_force:

@@ -27,6 +27,10 @@ K_MODES = I_MODES * math.pi / L
 SIGMA_MODES = np.sqrt(G * K_MODES * np.tanh(K_MODES * DEPTH))
 OMEGA_1 = float(SIGMA_MODES[0])
 C_MODES = 4.0 * L * SIGMA_MODES**2 / (G * I_MODES**2 * math.pi**2)     # eta_i'' + s_i^2 eta_i = C_i X''
+# the first even (symmetric) mode, k = 2 pi / L: not forced by sway at first order; at second order
+# the products of the first-order motion force it (Faltinsen & Timokha, Sloshing, 2009, ch. 8)
+K_2 = 2.0 * math.pi / L
+OMEGA_2 = math.sqrt(G * K_2 * math.tanh(K_2 * DEPTH))
 M_LIQUID = RHO * L * DEPTH
 
 
@@ -134,3 +138,18 @@ def fit_free_mode(t, cog, sigma: float, amp: float = AMP) -> dict:
             "amplitude_loss_per_period": 1.0 - math.exp(-2.0 * math.pi * z), "mode_1_amplitude_ratio": b / b1,
             "mode_1_phase_deg": math.degrees(ph), "offset_m": c0,
             "residual_rms_rel": float(np.sqrt(np.mean(res**2)) / np.sqrt(np.mean(cog**2)))}
+
+
+def spectral_peak(t, v, band: tuple[float, float]) -> dict:
+    """Where a record's energy lies: the frequency [rad/s] of its largest spectral peak within ``band``
+    (rad/s; a Hann window, zero-padded 32x, so the peak of one dominant component is located well
+    inside the record's resolution 2 pi / T) and the share of its energy above 0.5 rad/s (the
+    mean and the slowest drift left out) that lies in the band."""
+    t, v = np.asarray(t, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    v = v - v.mean()
+    n, dt = len(v), float(t[1] - t[0])
+    f = np.abs(np.fft.rfft(v * np.hanning(n), 32 * n)) ** 2
+    om = 2.0 * math.pi * np.fft.rfftfreq(32 * n, dt)
+    inside = (om >= band[0]) & (om <= band[1])
+    return {"peak_rad_s": float(om[inside][np.argmax(f[inside])]),
+            "band_energy_share": float(f[inside].sum() / f[om > 0.5].sum()), "band_rad_s": list(band)}
