@@ -12,7 +12,7 @@ on linear and quadratic fields fixed in space (so refining dx resolves the
 same field), and reports the error relative to the exact derivative over the
 interior particles (more than 2h from the lattice edge: complete supports)
 and over all particles (cut supports at the edge). It also prints the
-lattice-moment prediction c - 1 (see ``tests/test_operators.py``): on a
+lattice-moment prediction c - 1 (see ``tests/test_operators_lattice.py``): on a
 regular lattice every interior result is c times the exact value, with c set
 by h/dx alone, so the interior error does not shrink with dx at fixed h/dx.
 
