@@ -33,7 +33,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.__main__ import machine_info, make_model, parse_size  # noqa: E402
+from benchmarks.cases import make_model, parse_size  # noqa: E402
+from benchmarks.machine import machine_info  # noqa: E402
 
 
 def _recorded_step(solver, sa, sb, ctl):
