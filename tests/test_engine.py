@@ -1,16 +1,15 @@
-"""The ISPH engine on the seed's tank: hydrostatics, loads, free surface, sloshing period.
+"""The ISPH engine on the seed's tank: hydrostatics, loads, free surface and probes in still water, and
+the numerics (CG paths and preconditioners, shifting, wall rows, lattice, kernel and scheme).
 
-Coarse versions of the validation cases (validation/free_sloshing.py and
-validation/hydrostatic.py run the full ones). Reference values:
-the theory tables in validation/ref/.
+Coarse versions of the validation cases (validation/hydrostatic.py and
+validation/still_water.py run the full ones); test_engine_sloshing.py checks
+free sloshing, test_engine_step.py the stepping.
 """
 
 import numpy as np
 import pytest
 
 from warp_isph import ModelBuilder, SolverConfig, SolverISPH, Tank
-from warp_isph.analysis import free_sloshing_fit, third_order_period
-from warp_isph.case import Case
 from warp_isph.errors import CaseError
 from warp_isph.probes import ProbeSet, WaveProbe
 from warp_isph.runner import Simulation
@@ -147,92 +146,6 @@ def test_hydrostatic_3d_force():
     # bottom corners' fluid sinks into the corner: too coarse for a 3D corner)
     model, _, _, fz = run_still_water(3, 0.004, size=(0.06, 0.04, 0.065), t_end=0.3)
     assert abs(np.mean(fz) / -(model.liquid_mass * G) - 1.0) < 0.01
-
-
-def coarse_seed_fit(extra=()):
-    """The seed case at 2.5 mm (20 particles over the depth) for three periods (1.15 s): the
-    free-sloshing fit of the liquid's centre of gravity (cog_x), sampled every 5 ms."""
-    case = Case.load("cosine-sloshing", ["numerics.spacing=0.0025", "numerics.end_time=1.15", *extra])
-    sim = Simulation(case)
-    hist = {"time": [], "cog_x": [], "cog_y": [], "left": [], "right": []}
-    k = 0
-    while sim.time < 1.15 - 1e-9:
-        k += 1
-        sim.advance(k * 0.005)
-        hist["time"].append(sim.time)
-        hist["cog_x"].append(float(sim.solver.loads().cog[0]))
-        hist["cog_y"].append(0.0)
-        for name, v in sim.probes.evaluate(sim.state).items():
-            hist[name].append(v)
-    fit = free_sloshing_fit(case.data, hist)
-    return {"period": fit["period_s"], "amplitude_ratio_per_period": fit["amplitude_ratio_per_period"],
-            "amplitude": fit["fit"]["amplitude"], "loss": fit["amplitude_loss_per_period"]}
-
-
-@pytest.fixture(scope="module")
-def seed_coarse():
-    return coarse_seed_fit()
-
-
-@pytest.mark.slow
-def test_seed_sloshing_period_and_loss_coarse(seed_coarse):
-    """Seed case at 2.5 mm (20 particles over the depth) for three periods, default scheme,
-    fitted on cog_x (inviscid: every loss is numerical).
-
-    Measured: period within 0.5 % of third order at 4, 2 and 1 mm, loss 0.55-1.0 %/period
-    (validation/free_sloshing.py). Bounds here: period within 1.5 %; loss under 2.5 %/period,
-    which the seed's recipe (9-10 %/period) and the previous default (cubic spline at
-    h = 1.7 dx, seed wall rows: 6.8 %/period at 2.5 mm) fail by far.
-    """
-    T3 = third_order_period(0.1, 0.05, 0.005)
-    fit = seed_coarse
-    assert abs(fit["period"] / T3 - 1.0) < 0.015
-    assert fit["loss"] < 0.025
-    # the liquid's centre of gravity under a surface a cos(pi x'/L) over a depth h lies
-    # 2 a L / (pi^2 h) = 2.03 mm off the centre: the fit's first-harmonic amplitude at t = 0
-    # (10 %: the lattice fills the cosine in whole particles, a staircase of step dx)
-    assert fit["amplitude"] == pytest.approx(2.0 * 0.005 * 0.1 / (np.pi**2 * 0.05), rel=0.1)
-
-
-@pytest.mark.slow
-def test_seed_scheme_damps_the_sloshing_as_measured():
-    """The seed's recipe (numerics.scheme = "seed": cubic spline, seed wall rows,
-    r* = r + u* dt) on the same coarse case loses far more than the default: over 5 %/period
-    (measured 9-10 % at 2 and 1 mm). Guards the scheme switch: a "seed" run that silently used
-    the default numerics would fail here."""
-    fit = coarse_seed_fit(['numerics.scheme="seed"'])
-    assert fit["loss"] > 0.05
-
-
-@pytest.mark.slow
-def test_side_wall_damping_decays_the_sloshing_at_half_its_rate(seed_coarse):
-    """A linear drag -gamma u (numerics.side_wall_damping) on a freely sloshing liquid: the
-    energy decays at the rate gamma, the amplitude at gamma / 2, so the amplitude ratio per
-    period is that of the undamped run times exp(-gamma T / 2) (0.688 at gamma = 2 1/s,
-    T = 0.374 s). Seed case at 2.5 mm, three periods each: measured 0.6887 against 0.6883;
-    tolerance 1 % (the damped-harmonic fits on the coarse staircase surface)."""
-    gamma = 2.0
-    damped = coarse_seed_fit([f"numerics.side_wall_damping={gamma}"])
-    expected = np.exp(-gamma * seed_coarse["period"] / 2.0)
-    ratio = damped["amplitude_ratio_per_period"] / seed_coarse["amplitude_ratio_per_period"]
-    assert ratio == pytest.approx(expected, rel=0.01)
-
-
-def test_side_wall_damping_is_refused_in_3d():
-    model = ModelBuilder(Tank(size=(0.04, 0.04, 0.04)), 0.01).fill(0.02).finalize("cpu")
-    with pytest.raises(CaseError, match="side_wall_damping"):
-        SolverISPH(model, SolverConfig(side_wall_damping=1.0))
-
-
-def test_probe_reads_initial_cosine_surface():
-    case = Case.load("cosine-sloshing", ["numerics.spacing=0.002", "numerics.end_time=0.01"])
-    sim = Simulation(case)
-    xs = np.linspace(-0.04, 0.04, 9)
-    probes = ProbeSet(sim.solver, [WaveProbe(f"p{k}", (x,)) for k, x in enumerate(xs)])
-    eta = np.array(list(probes.evaluate(sim.state).values()))
-    exact = 0.005 * np.cos(np.pi * (xs + 0.05) / 0.1)
-    # the lattice fills columns in whole particles: the surface is a staircase of step dx
-    assert np.max(np.abs(eta - exact)) < 0.75 * 0.002
 
 
 def test_cg_paths_agree():
@@ -385,106 +298,3 @@ def test_solver_takes_the_kernel_and_scheme_from_the_model():
         SolverISPH(seed, SolverConfig(scheme="default"))
     model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.005).fill(0.05).finalize("cpu")
     assert (model.kernel, round(model.h / model.spacing, 9), model.wall_layers) == ("wendland", 2.0, 4)
-
-
-def test_run_reports_the_free_sloshing_fit_on_the_centre_of_gravity(tmp_path):
-    """`warp-isph run` of a free-sloshing case puts the cog_x fit (and each probe's) in
-    summary.json; a moving-tank run has none."""
-    import json
-
-    from warp_isph.runner import run_case
-
-    case = Case.load("cosine-sloshing", ["numerics.spacing=0.004", "numerics.end_time=0.6", "output.report=false"])
-    s = run_case(case, tmp_path / "free", progress=False)
-    fit = json.loads((tmp_path / "free" / "summary.json").read_text())["sloshing_fit"]
-    assert fit == s["sloshing_fit"] and fit["measure"] == "cog_x" and set(fit["probes"]) == {"left", "right"}
-    assert abs(fit["period_error_vs_third_order"]) < 0.03
-    moved = Case.load("cosine-sloshing", ["numerics.spacing=0.004", "numerics.end_time=0.6", "output.report=false",
-                                          'motion.kind="sine"', 'motion.dof="surge"', "motion.amplitude=0.001",
-                                          "motion.period=0.5", "motion.ramp_periods=1"])
-    assert "sloshing_fit" not in run_case(moved, tmp_path / "moved", progress=False)
-
-
-@pytest.mark.parametrize("h", [1e-4, 1e-5])
-def test_steps_far_shorter_than_the_stable_one_keep_the_loads(h):
-    """A co-simulation's small first communication step or a tiny output interval: still water
-    stepped at h << the stable step (1.4 ms here) carries its weight after one step (within 5 %:
-    the first step's transient, measured 2.6 % whatever h) and after 2 ms (within 1 %). The density
-    relaxation and the CG's density stop use the time scale max(dt, stable / 2); with dt
-    itself the force was 0.22-0.30 x the weight (h = 1e-4, 1e-5), 91 x at 1e-7, and 0 after
-    100 steps of 1e-5 (the CG stopped before its first iteration)."""
-    sim = Simulation(Case.load("cosine-sloshing", ["numerics.spacing=0.004", 'fluid.surface="flat"',
-                                                   "fluid.surface_amplitude=0"]), "cpu")
-    weight = sim.model.liquid_mass * G
-    sim.advance(h)
-    assert abs(sim.solver.loads().force[2] / -weight - 1.0) < 0.05
-    k = 1
-    while sim.time < 2e-3 - 1e-12:
-        k += 1
-        sim.advance(k * h)
-    assert abs(sim.solver.loads().force[2] / -weight - 1.0) < 0.01
-
-
-def _stepped(solver, model, state, control, n):
-    s0, s1 = model.state(), model.state()
-    s0.assign(state)
-    for _ in range(n):
-        dt = solver.stable_dt(s0, control)
-        solver.step(s0, s1, control, dt)
-        s0, s1 = s1, s0
-    return s0
-
-
-def test_a_state_snapshot_steps_again_bit_for_bit():
-    """Everything a step carries is in State: a snapshot taken after some steps, stepped 5 more
-    times, assigned back and stepped the same 5 times again, gives the same bits (positions,
-    velocities, pressures and loads) -- what a predictor-corrector coupling needs."""
-    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
-    solver, control = SolverISPH(model), model.control()
-    control.set_motion(accel=(0.5, 0.0, 0.0))
-    state = _stepped(solver, model, model.state(), control, 10)
-    snap = model.state()
-    snap.assign(state)
-    a = _stepped(solver, model, state, control, 5)
-    fa = solver.loads().force.copy()
-    b = _stepped(solver, model, snap, control, 5)
-    for name in ("particle_x", "particle_v", "particle_p", "particle_v_star"):
-        assert np.array_equal(getattr(a, name).numpy(), getattr(b, name).numpy()), name
-    assert np.array_equal(fa, solver.loads().force) and a.scalars() == b.scalars()
-
-
-def test_bad_step_arguments_raise_before_anything_runs():
-    """step() checks its arguments: a state of another model, one state as both input and output,
-    dt of 0, negative, NaN or far above the stable step -- each a ValueError naming the problem,
-    and State.assign between models too (before, a state of another model aborted the process)."""
-    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.005).fill(0.05).finalize("cpu")
-    other = ModelBuilder(Tank(size=(0.1, 0.065)), 0.005).fill(0.04).finalize("cpu")
-    solver, control = SolverISPH(model), model.control()
-    s0, s1 = model.state(), model.state()
-    dt = solver.stable_dt(s0, control)
-    with pytest.raises(ValueError, match="another model"):
-        solver.step(other.state(), s1, control, dt)
-    with pytest.raises(ValueError, match="another model"):
-        s0.assign(other.state())
-    with pytest.raises(ValueError, match="same State"):
-        solver.step(s0, s0, control, dt)
-    for bad in (0.0, -1e-3, float("nan")):
-        with pytest.raises(ValueError, match="finite number > 0"):
-            solver.step(s0, s1, control, bad)
-    with pytest.raises(ValueError, match="stable step"):
-        solver.step(s0, s1, control, 10.0 * dt)
-    solver.step(s0, s1, control, dt)        # and a good step still runs
-    assert s1.steps == 1 and s1.last_dt == dt
-
-
-def test_bad_motion_input_raises():
-    """Control.set_motion refuses NaN and non-rotations (a NaN acceleration gave NaN loads, a
-    skewed matrix was used as it came)."""
-    control = ModelBuilder(Tank(size=(0.1, 0.065)), 0.005).fill(0.05).finalize("cpu").control()
-    with pytest.raises(ValueError, match="accel"):
-        control.set_motion(accel=(float("nan"), 0.0, 0.0))
-    with pytest.raises(ValueError, match="proper rotation"):
-        control.set_motion(rotation=[[1.0, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    with pytest.raises(ValueError, match="proper rotation"):
-        control.set_motion(rotation=np.diag([1.0, 1.0, -1.0]))
-    control.set_motion(accel=(1.0, 0.0, 0.0))

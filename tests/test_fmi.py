@@ -1,8 +1,8 @@
 """FMI co-simulation (warp_isph.adapters.fmi): the Python interface, the FMU, fmpy and libcosimpy hosts.
 
-A coarse 2D y-z tank (0.2 m x 0.1 m, fill 0.05 m, spacing 5 mm: 400 fluid
-particles) keeps the file fast. The FMUs run in this test process (pythonfmu
-FMUs use the host's interpreter).
+The tank, its FMU (``tank_fmu``, built once per test session) and the fmpy
+host are in fmi_tank.py and conftest.py; test_fmi_errors.py checks bad
+parameters, inputs and steps.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -21,56 +20,14 @@ pytest.importorskip("pythonfmu")
 fmpy = pytest.importorskip("fmpy")
 
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2Discard, fmi2Error,  # noqa: E402
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy import calloc, free  # noqa: E402
-from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from warp_isph.adapters.fmi import (INPUT_NAMES, MODEL_NAME, TankCoSimulation, build_fmu,  # noqa: E402
-                                    build_script_fmu, osp_groups)
-from warp_isph.errors import CaseError  # noqa: E402
+from fmi_tank import G, H, MASS, OUTPUTS, Slave  # noqa: E402
+from warp_isph.adapters.fmi import INPUT_NAMES, MODEL_NAME, TankCoSimulation, build_script_fmu, osp_groups  # noqa: E402
 from warp_isph.motion import UniformAccelerationMotion  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "antiroll_tank"
-G = 9.81
-MASS = 1000.0 * 0.2 * 0.05          # liquid per metre of width [kg/m]
-H = 0.01                            # communication step [s]
-
-CASE_TOML = """
-name = "fmi-test-tank"
-description = "coarse y-z tank for the FMI tests"
-gravity = 9.81
-[tank]
-size = [0.2, 0.1]
-plane = "yz"
-reference_point = [0.0, 0.0, 0.0]
-[fluid]
-density = 1000.0
-viscosity = 1.0e-4
-fill_height = 0.05
-[numerics]
-spacing = 0.005
-end_time = 1.0
-[output]
-interval = 0.01
-probes = [ { name = "left", position = [-0.09] }, { name = "right", position = [0.09] } ]
-pressure_probes = [ { name = "floor", position = [0.0, 0.0, 0.0] } ]
-"""
-OUTPUTS = ["fx", "fy", "fz", "mx", "my", "mz", "cog_x", "cog_y", "cog_z", "eta_left", "eta_right", "p_floor"]
-
-
-@pytest.fixture(scope="module")
-def case_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("case") / "tank.toml"
-    path.write_text(CASE_TOML)
-    return path
-
-
-@pytest.fixture(scope="module")
-def tank_fmu(case_file, tmp_path_factory):
-    return build_fmu(str(case_file), tmp_path_factory.mktemp("fmu") / "tank.fmu")
 
 
 def sway_samples(n: int, amplitude=0.003, period=0.5):
@@ -83,58 +40,6 @@ def sway_samples(n: int, amplitude=0.003, period=0.5):
     sig["sway_vel"] = amplitude * w * np.cos(w * t)
     sig["sway_acc"] = -amplitude * w * w * np.sin(w * t)
     return sig
-
-
-class Slave:
-    """An fmpy FMU2Slave with the FMU's log messages captured in ``messages`` (status, text)."""
-
-    def __init__(self, fmu_path, tmp_path, name="tank"):
-        self.md = read_model_description(str(fmu_path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        unzip = tmp_path / f"unzip_{name}"
-        with zipfile.ZipFile(fmu_path) as zf:
-            zf.extractall(unzip)
-        self.messages: list[tuple[int, str]] = []
-
-        def logger(_env, _name, status, _category, message):
-            self.messages.append((status, message.decode("utf-8", "replace")))
-
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._logger = logger
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
-        self.t = 0.0
-
-    def init(self, **params):
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
-        for key, value in params.items():
-            if isinstance(value, str):
-                self.fmu.setString([self.vr[key]], [value])
-            elif isinstance(value, bool):
-                self.fmu.setBoolean([self.vr[key]], [value])
-            else:
-                self.fmu.setReal([self.vr[key]], [float(value)])
-        self.fmu.exitInitializationMode()
-        return self
-
-    def step(self, inputs: dict, n: int = 1):
-        for _ in range(n):
-            self.fmu.setReal([self.vr[k] for k in inputs], list(inputs.values()))
-            self.fmu.doStep(self.t, H)
-            self.t += H
-        return self.get(OUTPUTS)
-
-    def get(self, names):
-        return self.fmu.getReal([self.vr[n] for n in names])
-
-    def close(self):
-        self.fmu.terminate()
-        self.fmu.freeInstance()
 
 
 # ---------------------------------------------------------------------------
@@ -280,99 +185,8 @@ def test_python_state_roundtrip(case_file):
 
 
 # ---------------------------------------------------------------------------
-# bad parameters and inputs: error status, logged reason, host alive
+# axes: z-up and SNAME
 # ---------------------------------------------------------------------------
-@pytest.mark.parametrize("params, reason", [
-    ({"case": "no-such-case"}, "no-such-case"),
-    ({"axes": "ned"}, "axes"),
-    ({"spacing": -0.01}, "spacing"),
-    ({"device": "tpu:7"}, "device"),
-])
-def test_bad_parameters_are_an_error_at_initialisation(tank_fmu, tmp_path, params, reason):
-    """fmi2ExitInitializationMode returns fmi2Error with the reason logged (a master would read a
-    Discard at each step as "retry with a smaller step"); steps after it are refused too."""
-    s = Slave(tank_fmu, tmp_path)
-    try:
-        with pytest.raises(FMICallException) as exc:
-            s.init(**params)
-        assert exc.value.status == fmi2Error
-        assert any(status >= fmi2Error and reason in msg for status, msg in s.messages), s.messages
-        with pytest.raises(FMICallException):
-            s.fmu.doStep(0.0, H)
-        assert all(math.isnan(v) for v in s.get(["fy", "eta_left"]))
-    finally:
-        s.close()
-
-
-def test_bad_inputs_and_times_discard(tank_fmu, tmp_path):
-    s = Slave(tank_fmu, tmp_path).init()
-    try:
-        s.step({"sway_acc": 0.1})
-        s.fmu.setReal([s.vr["roll_vel"]], [float("nan")])
-        with pytest.raises(FMICallException) as exc:
-            s.fmu.doStep(s.t, H)
-        assert exc.value.status == fmi2Discard
-        assert "roll_vel" in s.messages[-1][1] and "not finite" in s.messages[-1][1]
-        s.fmu.setReal([s.vr["roll_vel"]], [0.0])
-        with pytest.raises(FMICallException):
-            s.fmu.doStep(s.t + 0.5, H)                 # not the FMU's time
-        assert "tank is at t" in s.messages[-1][1]
-        with pytest.raises(FMICallException):
-            s.fmu.doStep(s.t, 0.0)
-        out = s.step({"sway_acc": 0.1})                 # still usable after refused steps
-        assert all(math.isfinite(v) for v in out)
-        s.step({"surge": 0.1})                          # out of the y-z plane: a warning reaches the host
-        assert any(status == 1 and "cannot move in surge" in msg for status, msg in s.messages)
-    finally:
-        s.close()
-
-
-def test_failed_solver_step_discard(case_file, tmp_path):
-    """A step the solver cannot finish (pressure solve capped at 1 iteration): fmi2Discard, reason logged,
-    further steps refused until a state is restored."""
-    fmu = build_fmu(str(case_file), tmp_path / "bad.fmu", ["numerics.ppe_max_iterations=1"])
-    s = Slave(fmu, tmp_path, name="bad").init()
-    try:
-        state = s.fmu.getFMUstate()
-        with pytest.raises(FMICallException) as exc:
-            s.fmu.doStep(0.0, H)
-        assert exc.value.status == fmi2Discard
-        assert "pressure solve" in s.messages[-1][1]
-        with pytest.raises(FMICallException):
-            s.fmu.doStep(0.0, H)
-        assert "previous step failed" in s.messages[-1][1]
-        s.fmu.setFMUstate(state)                        # rollback clears the failure
-        s.fmu.freeFMUstate(state)
-    finally:
-        s.close()
-    # and the host goes on: a good FMU in the same process still runs
-    res = simulate_fmu(str(build_fmu(str(case_file), tmp_path / "good.fmu")), stop_time=2 * H, output_interval=H,
-                       output=["fz"])
-    assert np.all(np.isfinite(res["fz"]))
-
-
-def test_python_interface_errors(case_file, caplog):
-    with pytest.raises(CaseError, match="no-such-case"):
-        TankCoSimulation("no-such-case")
-    with pytest.raises(CaseError, match="axes"):
-        TankCoSimulation(case_file, axes="ned")
-    cs = TankCoSimulation(case_file)
-    with pytest.raises(RuntimeError, match="setup"):
-        cs.do_step(0.0, H)
-    cs.setup(0.0)
-    with pytest.raises(ValueError, match="not an input"):
-        cs.set_inputs({"surge_jerk": 1.0})
-    with pytest.raises(ValueError, match="not finite"):
-        cs.set_inputs({"sway": math.inf})
-    with pytest.raises(ValueError, match="tank is at"):
-        cs.do_step(0.2, H)
-    cs.set_inputs({"surge": 0.1, "pitch": 0.2})        # out of the y-z plane: ignored, with a warning
-    with caplog.at_level("WARNING", logger="warp_isph.adapters.fmi"):
-        cs.do_step(0.0, H)
-    assert "cannot move in surge" in caplog.text and "cannot move in pitch" in caplog.text
-    assert cs.get_outputs()["fx"] == 0.0
-
-
 def test_sname_axes_flip_signs(case_file):
     """The same tank motion given in z-up and in SNAME axes: outputs (x, -y, -z)."""
     zup, sname = TankCoSimulation(case_file), TankCoSimulation(case_file, axes="sname")
@@ -405,7 +219,7 @@ def _ship_fmu(tmp_path):
 
 
 def test_libcosimpy_alone_and_coupled(tank_fmu, tmp_path):
-    libcosim = pytest.importorskip("libcosimpy")  # noqa: F841
+    pytest.importorskip("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator

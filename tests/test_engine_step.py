@@ -1,0 +1,96 @@
+"""Stepping the ISPH engine: steps far shorter than the stable one, a State snapshot stepped again
+bit for bit, and the argument checks of step() and Control.set_motion()."""
+
+import numpy as np
+import pytest
+
+from warp_isph import ModelBuilder, SolverISPH, Tank
+from warp_isph.case import Case
+from warp_isph.runner import Simulation
+
+G = 9.81
+
+
+@pytest.mark.parametrize("h", [1e-4, 1e-5])
+def test_steps_far_shorter_than_the_stable_one_keep_the_loads(h):
+    """A co-simulation's small first communication step or a tiny output interval: still water
+    stepped at h << the stable step (1.4 ms here) carries its weight after one step (within 5 %:
+    the first step's transient, measured 2.6 % whatever h) and after 2 ms (within 1 %). The density
+    relaxation and the CG's density stop use the time scale max(dt, stable / 2); with dt
+    itself the force was 0.22-0.30 x the weight (h = 1e-4, 1e-5), 91 x at 1e-7, and 0 after
+    100 steps of 1e-5 (the CG stopped before its first iteration)."""
+    sim = Simulation(Case.load("cosine-sloshing", ["numerics.spacing=0.004", 'fluid.surface="flat"',
+                                                   "fluid.surface_amplitude=0"]), "cpu")
+    weight = sim.model.liquid_mass * G
+    sim.advance(h)
+    assert abs(sim.solver.loads().force[2] / -weight - 1.0) < 0.05
+    k = 1
+    while sim.time < 2e-3 - 1e-12:
+        k += 1
+        sim.advance(k * h)
+    assert abs(sim.solver.loads().force[2] / -weight - 1.0) < 0.01
+
+
+def _stepped(solver, model, state, control, n):
+    s0, s1 = model.state(), model.state()
+    s0.assign(state)
+    for _ in range(n):
+        dt = solver.stable_dt(s0, control)
+        solver.step(s0, s1, control, dt)
+        s0, s1 = s1, s0
+    return s0
+
+
+def test_a_state_snapshot_steps_again_bit_for_bit():
+    """Everything a step carries is in State: a snapshot taken after some steps, stepped 5 more
+    times, assigned back and stepped the same 5 times again, gives the same bits (positions,
+    velocities, pressures and loads) -- what a predictor-corrector coupling needs."""
+    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
+    solver, control = SolverISPH(model), model.control()
+    control.set_motion(accel=(0.5, 0.0, 0.0))
+    state = _stepped(solver, model, model.state(), control, 10)
+    snap = model.state()
+    snap.assign(state)
+    a = _stepped(solver, model, state, control, 5)
+    fa = solver.loads().force.copy()
+    b = _stepped(solver, model, snap, control, 5)
+    for name in ("particle_x", "particle_v", "particle_p", "particle_v_star"):
+        assert np.array_equal(getattr(a, name).numpy(), getattr(b, name).numpy()), name
+    assert np.array_equal(fa, solver.loads().force) and a.scalars() == b.scalars()
+
+
+def test_bad_step_arguments_raise_before_anything_runs():
+    """step() checks its arguments: a state of another model, one state as both input and output,
+    dt of 0, negative, NaN or far above the stable step -- each a ValueError naming the problem,
+    and State.assign between models too (before, a state of another model aborted the process)."""
+    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.005).fill(0.05).finalize("cpu")
+    other = ModelBuilder(Tank(size=(0.1, 0.065)), 0.005).fill(0.04).finalize("cpu")
+    solver, control = SolverISPH(model), model.control()
+    s0, s1 = model.state(), model.state()
+    dt = solver.stable_dt(s0, control)
+    with pytest.raises(ValueError, match="another model"):
+        solver.step(other.state(), s1, control, dt)
+    with pytest.raises(ValueError, match="another model"):
+        s0.assign(other.state())
+    with pytest.raises(ValueError, match="same State"):
+        solver.step(s0, s0, control, dt)
+    for bad in (0.0, -1e-3, float("nan")):
+        with pytest.raises(ValueError, match="finite number > 0"):
+            solver.step(s0, s1, control, bad)
+    with pytest.raises(ValueError, match="stable step"):
+        solver.step(s0, s1, control, 10.0 * dt)
+    solver.step(s0, s1, control, dt)        # and a good step still runs
+    assert s1.steps == 1 and s1.last_dt == dt
+
+
+def test_bad_motion_input_raises():
+    """Control.set_motion refuses NaN and non-rotations (a NaN acceleration gave NaN loads, a
+    skewed matrix was used as it came)."""
+    control = ModelBuilder(Tank(size=(0.1, 0.065)), 0.005).fill(0.05).finalize("cpu").control()
+    with pytest.raises(ValueError, match="accel"):
+        control.set_motion(accel=(float("nan"), 0.0, 0.0))
+    with pytest.raises(ValueError, match="proper rotation"):
+        control.set_motion(rotation=[[1.0, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    with pytest.raises(ValueError, match="proper rotation"):
+        control.set_motion(rotation=np.diag([1.0, 1.0, -1.0]))
+    control.set_motion(accel=(1.0, 0.0, 0.0))
