@@ -75,16 +75,16 @@ class SurfaceExtractor:
         """(vertices (n, 3) float32 [m] in the tank frame, triangles (m, 3) int32) of one frame's
         free surface; empty arrays where it has none (a completely filled tank)."""
         wp = self.wp
-        from warp_isph.kernels.probes import colour_samples
+        from warp_isph.kernels.probes import cloud, colour_samples, sample_lines
         from warp_isph.kernels.types import sph_constants
 
         pts = np.concatenate([np.asarray(fluid_positions, dtype=np.float32).reshape(-1, 3), self.walls])
         x = wp.array(pts, dtype=wp.vec3, device=self.device)
         self.grid.build(x, 2.0 * self.h)
         wp.launch(colour_samples, dim=self.samples.shape, device=self.device,
-                  inputs=[self.grid.id, x, len(fluid_positions),
-                          sph_constants(self.dx ** self.dim, 1.0, 1.0 / self.h, self.alpha, self.kind), self.base,
-                          wp.vec3(0.0, 0.0, 1.0), self.dx],
+                  inputs=[cloud(self.grid.id, x, len(fluid_positions),
+                                sph_constants(self.dx ** self.dim, 1.0, 1.0 / self.h, self.alpha, self.kind)),
+                          sample_lines(self.base, wp.vec3(0.0, 0.0, 1.0), self.dx)],
                   outputs=[self.samples])
         field = self.samples.numpy().reshape(self.counts)
         # where three walls meet the walls' share of the support passes the correction's bound

@@ -87,16 +87,16 @@ class ProbeSet:
         out: dict[str, float] = {}
         if self.waves:
             wp.launch(KP.surface_heights, dim=len(self.waves),
-                      inputs=[s.grid.id, state.particle_x, m.n_fluid, s.sph, self._base, wp.vec3(0.0, 0.0, 1.0),
-                              self.dz, self.n_samples],
+                      inputs=[KP.cloud(s.grid.id, state.particle_x, m.n_fluid, s.sph),
+                              KP.sample_lines(self._base, wp.vec3(0.0, 0.0, 1.0), self.dz), self.n_samples],
                       outputs=[self._surface], device=m.device)
             z = self._surface.numpy()
             for k, pr in enumerate(self.waves):
                 out[pr.name] = float(z[k] - m.still_water_level) if z[k] >= 0.0 else float("nan")
         if self.pressures:
             wp.launch(KP.point_pressure, dim=len(self.pressures),
-                      inputs=[s.grid.id, state.particle_x, state.particle_rho, state.particle_p, m.n_fluid,
-                              s.sph, s.plane_normal, self._points],
+                      inputs=[KP.cloud(s.grid.id, state.particle_x, m.n_fluid, s.sph), state.particle_rho,
+                              state.particle_p, s.plane_normal, self._points],
                       outputs=[self._pvals], device=m.device)
             pv = self._pvals.numpy()
             for k, pr in enumerate(self.pressures):

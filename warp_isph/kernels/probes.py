@@ -6,6 +6,40 @@ from .sph import kernel_w
 from .types import SphConstants
 
 
+@wp.struct
+class Cloud:
+    """The particles a probe reads: the hash grid ``grid`` built on ``x`` (fluid first, then
+    walls; [m], tank frame), the fluid count ``n_fluid`` and the pair constants ``sph``."""
+
+    grid: wp.uint64
+    x: wp.array(dtype=wp.vec3)
+    n_fluid: int
+    sph: SphConstants
+
+
+@wp.struct
+class SampleLines:
+    """Lines of samples: line p's sample s at ``base[p] + up * dz * s`` [m]."""
+
+    base: wp.array(dtype=wp.vec3)
+    up: wp.vec3
+    dz: float
+
+
+def cloud(grid_id, x, n_fluid: int, sph: SphConstants) -> Cloud:
+    """A :class:`Cloud` for a kernel launch."""
+    c = Cloud()
+    c.grid, c.x, c.n_fluid, c.sph = grid_id, x, int(n_fluid), sph
+    return c
+
+
+def sample_lines(base, up, dz: float) -> SampleLines:
+    """A :class:`SampleLines` for a kernel launch."""
+    ln = SampleLines()
+    ln.base, ln.up, ln.dz = base, up, float(dz)
+    return ln
+
+
 @wp.func
 def wall_corrected_colour(c: float, c_wall: float):
     """The liquid colour c divided by the part of the kernel support outside the walls,
@@ -14,7 +48,7 @@ def wall_corrected_colour(c: float, c_wall: float):
 
 
 @wp.func
-def colour_at(grid: wp.uint64, x: wp.array(dtype=wp.vec3), n_fluid: int, sph: SphConstants, q: wp.vec3) -> float:
+def colour_at(cl: Cloud, q: wp.vec3) -> float:
     """Liquid colour function c = sum_j V_j W at the point ``q``, wall-corrected.
 
     V_j = m / rho_ref, the particle's volume in the incompressible liquid (``sph``: the pair
@@ -29,14 +63,15 @@ def colour_at(grid: wp.uint64, x: wp.array(dtype=wp.vec3), n_fluid: int, sph: Sp
     Without it a probe line within 2h of a wall read the surface low (on still water in the
     pitch-3d tank, 1.2 spacings from an end wall: 7 mm = 0.17 dx; 22 mm in a corner).
     """
+    sph = cl.sph
     radius = 2.0 / sph.inv_h
     c = float(0.0)
     c_wall = float(0.0)
-    query = wp.hash_grid_query(grid, q, radius)
+    query = wp.hash_grid_query(cl.grid, q, radius)
     j = int(0)
     while wp.hash_grid_query_next(query, j):
-        w = sph.mass / sph.rho_ref * kernel_w(wp.length(q - x[j]), sph.inv_h, sph.alpha, sph.kind)
-        if j < n_fluid:
+        w = sph.mass / sph.rho_ref * kernel_w(wp.length(q - cl.x[j]), sph.inv_h, sph.alpha, sph.kind)
+        if j < cl.n_fluid:
             c += w
         else:
             c_wall += w
@@ -44,44 +79,26 @@ def colour_at(grid: wp.uint64, x: wp.array(dtype=wp.vec3), n_fluid: int, sph: Sp
 
 
 @wp.kernel
-def colour_samples(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    n_fluid: int,
-    sph: SphConstants,
-    base: wp.array(dtype=wp.vec3),
-    up: wp.vec3,
-    dz: float,
-    out: wp.array2d(dtype=float),
-):
-    """:func:`colour_at` at sample s of line p, base[p] + up dz s (the USD free-surface mesh's grid)."""
+def colour_samples(cl: Cloud, lines: SampleLines, out: wp.array2d(dtype=float)):
+    """:func:`colour_at` at sample s of line p (the USD free-surface mesh's grid)."""
     p, s = wp.tid()
-    out[p, s] = colour_at(grid, x, n_fluid, sph, base[p] + up * (dz * float(s)))
+    out[p, s] = colour_at(cl, lines.base[p] + lines.up * (lines.dz * float(s)))
 
 
 @wp.kernel
-def surface_heights(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    n_fluid: int,
-    sph: SphConstants,
-    base: wp.array(dtype=wp.vec3),
-    up: wp.vec3,
-    dz: float,
-    n_samples: int,
-    out: wp.array(dtype=float),
-):
+def surface_heights(cl: Cloud, lines: SampleLines, n_samples: int, out: wp.array(dtype=float)):
     """Height above the base of probe line p of the topmost crossing of c = 1/2 (:func:`colour_at`,
     sampled every ``dz`` from the base, ``n_samples`` samples, interpolated linearly); the top of
     the line where its top sample is wet; -1 if dry. The samples are taken from the top down and
     stop at the crossing: only the line's dry part above the surface is sampled."""
     p = wp.tid()
-    top = colour_at(grid, x, n_fluid, sph, base[p] + up * (dz * float(n_samples - 1)))
+    base, up, dz = lines.base[p], lines.up, lines.dz
+    top = colour_at(cl, base + up * (dz * float(n_samples - 1)))
     hi = top
     z = float(-1.0)
     s = n_samples - 1
     while s > 0:
-        lo = colour_at(grid, x, n_fluid, sph, base[p] + up * (dz * float(s - 1)))
+        lo = colour_at(cl, base + up * (dz * float(s - 1)))
         if lo >= 0.5 and hi < 0.5:
             z = dz * (float(s - 1) + (lo - 0.5) / (lo - hi))
             break
@@ -93,17 +110,8 @@ def surface_heights(
 
 
 @wp.kernel
-def point_pressure(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3),
-    rho: wp.array(dtype=float),
-    pressure: wp.array(dtype=float),
-    n_fluid: int,
-    sph: SphConstants,
-    plane_normal: wp.vec3,
-    points: wp.array(dtype=wp.vec3),
-    out: wp.array(dtype=float),
-):
+def point_pressure(cl: Cloud, rho: wp.array(dtype=float), pressure: wp.array(dtype=float), plane_normal: wp.vec3,
+                   points: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
     """Liquid pressure at a point: a kernel-weighted linear least-squares fit to the fluid
     particles' pressures within 2h, p(r) = a + g . (r - q), read at q (a); 0 where dry.
 
@@ -120,6 +128,7 @@ def point_pressure(
     """
     p = wp.tid()
     q = points[p]
+    sph = cl.sph
     radius = 2.0 / sph.inv_h
     s0 = float(0.0)
     s1 = wp.vec3(0.0, 0.0, 0.0)
@@ -128,12 +137,12 @@ def point_pressure(
     r1 = wp.vec3(0.0, 0.0, 0.0)
     c = float(0.0)
     c_wall = float(0.0)
-    query = wp.hash_grid_query(grid, q, radius)
+    query = wp.hash_grid_query(cl.grid, q, radius)
     j = int(0)
     while wp.hash_grid_query_next(query, j):
-        d = x[j] - q
+        d = cl.x[j] - q
         wk = kernel_w(wp.length(d), sph.inv_h, sph.alpha, sph.kind)
-        if j < n_fluid:
+        if j < cl.n_fluid:
             w = sph.mass / rho[j] * wk
             s0 += w
             s1 += w * d
