@@ -100,6 +100,10 @@ class Scheme:
         shifting: coefficient A of the particle shifting after each step
             (0 = off): dr = -A h |u| dt grad C (Lind et al. 2012; Skillen et
             al. 2013; :mod:`warp_isph.kernels.shifting`).
+        gradient_correction: the correction's pressure gradient times the
+            kernel-gradient correction matrix of each particle whose support
+            the free surface does not cut
+            (:func:`warp_isph.kernels.predict.gradient_correction`).
     """
 
     name: str
@@ -113,6 +117,7 @@ class Scheme:
     one_sided_near_surface: bool
     liquid_suction: bool
     shifting: float
+    gradient_correction: bool
 
     @property
     def wall_threshold(self) -> float:
@@ -124,11 +129,11 @@ class Scheme:
 SCHEMES: dict[str, Scheme] = {
     "default": Scheme(name="default", kernel="wendland", h_factor=2.0, wall_rows="neumann",
                       ppe_source="mixed", density_relaxation=0.2, free_surface="divergence",
-                      predictor_theta=0.5, one_sided_near_surface=False, liquid_suction=False, shifting=2.0),
+                      predictor_theta=0.5, one_sided_near_surface=False, liquid_suction=False, shifting=2.0,
+                      gradient_correction=True),
     "seed": Scheme(name="seed", kernel="cubic", h_factor=1.7, wall_rows="seed", ppe_source="mixed",
                    density_relaxation=0.05, free_surface="density", predictor_theta=1.0, one_sided_near_surface=True,
-                   liquid_suction=True,
-                   shifting=0.0),
+                   liquid_suction=True, shifting=0.0, gradient_correction=False),
 }
 
 

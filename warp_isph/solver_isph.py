@@ -7,7 +7,8 @@ One step (all on the model's device, nothing allocated, no host copy):
 3. summation density rho* at r* and free-surface / dry-wall classification;
 4. PPE (10) with the Laplacian (19), assembled on the neighbour list;
 5. Jacobi-PCG warm-started from the last pressure;
-6. correction (6)-(8) with the symmetric gradient (17);
+6. correction (6)-(8) with the symmetric gradient (17), kernel-gradient corrected where the surface
+   does not cut the support;
 7. loads on the wall particles and the liquid centre of gravity.
 
 The only host synchronisation is in :meth:`SolverISPH.stable_dt` (the
@@ -107,6 +108,8 @@ class SolverISPH:
         self.ratio = z(float)
         self.volume = z(float)      # m / rho* (fluid), m / rho_ref (walls) [m^3]
         self.p_term = z(float)      # p / rho*^2 (walls: rho_ref) [m^5 / (kg s^2)]
+        # the correction's kernel-gradient correction matrices (the identity where none applies)
+        self.grad_corr = wp.full(n, wp.mat33(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), dtype=wp.mat33, device=dev)
         self.liquid = z(float)
         self.div_v = z(float)
         self.p_dir = z(float)
@@ -332,8 +335,13 @@ class SolverISPH:
         m = self.model
         wp.launch(KS.pressure_term, dim=self.n, inputs=[self.cg.x, self.rho_star, m.n_fluid, m.rho_ref],
                   outputs=[self.p_term], device=self.device)
+        if self.scheme.gradient_correction:
+            self.rows.launch(KS.gradient_correction, self.n, split=m.n_fluid,
+                             inputs=[self._star, self.volume, self.pairs, self.dirichlet, self.plane_normal],
+                             outputs=[self.grad_corr])
         self.rows.launch(KS.correct, self.n, split=m.n_fluid, counter=self.wall_hits,
-                  inputs=[state_in.fields(), self._star, self.cg.x, self.p_term, self.pairs, self.dt, self._box],
+                  inputs=[state_in.fields(), self._star, self.cg.x, self.p_term, self.pairs, self.dt, self._box,
+                          self.grad_corr],
                   outputs=[state_out.fields(), state_out.particle_p])
 
     def _loads(self, state_in: State, state_out: State) -> None:

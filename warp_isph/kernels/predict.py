@@ -4,7 +4,10 @@
 import warp as wp
 
 from .sph import beyond_support, kernel_grad, pair_density, viscous_coefficient
-from .types import Fields, FrameMotion, Pairs, TankBox, body_force
+from .types import Fields, FrameMotion, Pairs, ROW_UNKNOWN, TankBox, body_force
+
+# below this determinant of the moment matrix the gradient is left uncorrected
+GRADIENT_CORRECTION_MIN_DET = wp.constant(0.1)
 
 
 @wp.kernel
@@ -81,10 +84,12 @@ def pressure_term(p: wp.array(dtype=wp.float64), rho: wp.array(dtype=float), n_f
 
 @wp.kernel
 def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(dtype=wp.float64),
-            p_term: wp.array(dtype=float), pr: Pairs, dt: wp.array(dtype=float), box: TankBox, out: Fields,
-            p_out: wp.array(dtype=float), wall_hits: wp.array(dtype=wp.int32)):
-    """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions;
-    the position update (8) is trapezoidal, r_n+1 = r_n + (u_n + u_n+1) dt / 2.
+            p_term: wp.array(dtype=float), pr: Pairs, dt: wp.array(dtype=float), box: TankBox,
+            grad_corr: wp.array(dtype=wp.mat33), out: Fields, p_out: wp.array(dtype=float),
+            wall_hits: wp.array(dtype=wp.int32)):
+    """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions, times the
+    particle's gradient correction ``grad_corr`` (:func:`gradient_correction`; the identity
+    without it); the position update (8) is trapezoidal, r_n+1 = r_n + (u_n + u_n+1) dt / 2.
     ``p_term``: p / rho^2 of every particle (:func:`pressure_term`)."""
     i = wp.tid() + offset
     sph = pr.sph
@@ -105,6 +110,7 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
         k += 1
         rij = xi - star.x[j]
         a -= sph.mass * (pi_term + p_term[j]) * kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
+    a = grad_corr[i] * a
     vn = star.v[i] + a * dt[0]
     xn = s.x[i] + 0.5 * (s.v[i] + vn) * dt[0]
     # Safeguard: a particle that crossed a wall surface of the (box) tank is put back on
@@ -126,3 +132,37 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
         wp.atomic_add(wall_hits, slot, 1)
     out.v[i] = vn
     out.x[i] = xn
+
+
+@wp.kernel
+def gradient_correction(offset: int, star: Fields, volume: wp.array(dtype=float), pr: Pairs,
+                        dirichlet: wp.array(dtype=wp.int32), plane_normal: wp.vec3, out: wp.array(dtype=wp.mat33)):
+    """The kernel-gradient correction of the pressure gradient (Bonet & Lok 1999; in ISPH Khayyer,
+    Gotoh & Shao 2008): L_i = (sum_j V_j grad_i W_ij (x) (r_j - r_i))^-1 at the predicted
+    positions, so that L_i sum_j V_j (f_j - f_i) grad_i W_ij is exact for a linear f. The identity
+    for wall particles and for fluid particles that are, or have a fluid neighbour that is, a
+    Dirichlet row (the free surface truncates their support: the matrix there corrects towards a
+    one-sided gradient), and where the matrix is nearly singular. In 2D the section's normal
+    ``plane_normal`` fills the missing direction (zero in 3D). V_j from :func:`particle_volume`
+    (m / rho_ref for walls: the wall lattice completes the support)."""
+    i = wp.tid() + offset
+    ident = wp.mat33(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    out[i] = ident
+    if i >= pr.n_fluid or dirichlet[i] != ROW_UNKNOWN:
+        return
+    sph = pr.sph
+    xi = star.x[i]
+    am = wp.outer(plane_normal, plane_normal)
+    kn = pr.count[i]
+    k = int(0)
+    while k < kn:
+        j = pr.index[i, k]
+        k += 1
+        if j < pr.n_fluid and dirichlet[j] != ROW_UNKNOWN:
+            return
+        rij = xi - star.x[j]
+        if beyond_support(rij, sph.inv_h):
+            continue
+        am -= volume[j] * wp.outer(kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind), rij)
+    if wp.determinant(am) > GRADIENT_CORRECTION_MIN_DET:
+        out[i] = wp.inverse(am)

@@ -14,6 +14,6 @@ Sums are in gather form: each thread writes only its own particle.
 from .density import density, density_ratio, div_position, particle_volume, set_scalar  # noqa: F401
 from .ppe import (assemble_ppe, clamp_pressure, min_pressure_partial, pressure_reference,  # noqa: F401
                   pressure_shift, rhs_remove_mean, rhs_rows)
-from .predict import correct, predict, pressure_term  # noqa: F401
+from .predict import correct, gradient_correction, predict, pressure_term  # noqa: F401
 from .surface import classify, classify_near_surface, surface_pressure  # noqa: F401
 from .types import WALL_CONTACT_Q  # noqa: F401
