@@ -199,6 +199,8 @@ class BaselinePhases:
         rho_pair = np.where(np.arange(n) < nf, rho, self.rho_ref)
         coef = p[I] / rho[I] ** 2 + p[J] / rho_pair[J] ** 2
         a = -m * pair_sum(I, coef[:, None] * gw, n)
+        if self.scheme.gradient_correction:
+            a = np.einsum("nab,nb->na", self._gradient_correction(c), a)
         x_new = s["x"].copy()
         v_new = np.zeros_like(s["v"])
         vn = c["v_star"][:nf] + a[:nf] * dt
@@ -215,6 +217,25 @@ class BaselinePhases:
         v_new[:nf] = vn
         out = c["out"]
         out.update(x=x_new, v=v_new, rho=rho.copy(), p=p.copy())
+
+    def _gradient_correction(self, c: dict) -> np.ndarray:
+        """The solver's kernel-gradient correction matrices, (n, 3, 3): (sum_j V_j grad W_ij (x)
+        (r_j - r_i) + the section's normal's outer product)^-1 for fluid particles that are no
+        Dirichlet row and have no fluid neighbour that is one, where its determinant exceeds 0.1;
+        the identity elsewhere."""
+        I, J, gw, rij = c["I"], c["J"], c["gw"], c["rij"]
+        n, nf, m = self.n, self.nf, self.mass
+        vol = np.where(np.arange(n) < nf, m / c["rho_star"], m / self.rho_ref)
+        pn = self.plane_normal
+        outer = (vol[J][:, None, None] * gw[:, :, None] * rij[:, None, :]).reshape(-1, 9)
+        mom = np.outer(pn, pn)[None] - pair_sum(I, outer, n).reshape(n, 3, 3)
+        dirichlet = c["dirichlet"]
+        cut = np.bincount(I, weights=((J < nf) & (dirichlet[J] != 0)).astype(np.float64), minlength=n) > 0
+        ok = (np.arange(n) < nf) & (dirichlet == 0) & ~cut
+        ok[ok] = np.linalg.det(mom[ok]) > 0.1
+        out = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        out[ok] = np.linalg.inv(mom[ok])
+        return out
 
     def _loads(self, c: dict) -> None:
         I, J = c["I"], c["J"]
