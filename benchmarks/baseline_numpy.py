@@ -21,8 +21,9 @@ of :mod:`warp_isph.kernels.step` (read there for the equations):
 * Jacobi-PCG to the relative residual ``ppe_tolerance`` (||b - A p|| <=
   tol ||b|| over all rows), warm-started from the previous pressure;
 * pressure clamps (walls never pull; the liquid too where the scheme says);
-* correction (6)-(8) with the symmetric gradient (17), kernel-gradient corrected
-  where the scheme says (away from the free surface);
+* correction (6)-(8) with the symmetric gradient (17), each pair kernel-gradient
+  corrected by its two particles' mean correction
+  where the scheme says (away from the free surface), the loads with the same pairs;
 * loads on the wall particles (pressure and viscous, equal and opposite);
 * particle shifting, where the scheme has it.
 

@@ -198,9 +198,11 @@ class BaselinePhases:
         rho, p = c["rho_star"], c["p"]
         rho_pair = np.where(np.arange(n) < nf, rho, self.rho_ref)
         coef = p[I] / rho[I] ** 2 + p[J] / rho_pair[J] ** 2
-        a = -m * pair_sum(I, coef[:, None] * gw, n)
         if self.scheme.gradient_correction:
-            a = np.einsum("nab,nb->na", self._gradient_correction(c), a)
+            corr = self._gradient_correction(c)
+            gw = 0.5 * (np.einsum("pab,pb->pa", corr[I], gw) + np.einsum("pab,pb->pa", corr[J], gw))
+            c["gw_corrected"] = gw
+        a = -m * pair_sum(I, coef[:, None] * gw, n)
         x_new = s["x"].copy()
         v_new = np.zeros_like(s["v"])
         vn = c["v_star"][:nf] + a[:nf] * dt
@@ -247,7 +249,9 @@ class BaselinePhases:
         rij = s["x"][Iw] - c["x_star"][Jf]
         r = np.sqrt(np.einsum("ij,ij->i", rij, rij))
         coef = m * m * (p[Iw] / self.rho_ref**2 + p[Jf] / rho[Jf] ** 2)
-        fp = -pair_sum(Iw, coef[:, None] * self.k.grad(rij, r), n)
+        # the pressure pair as the correction applied it (its gradient corrected where the scheme says)
+        gw = c["gw_corrected"][sel] if "gw_corrected" in c else self.k.grad(rij, r)
+        fp = -pair_sum(Iw, coef[:, None] * gw, n)
         fv = np.zeros((n, 3))
         if self.nu > 0.0:
             r0 = s["x"][Iw] - s["x"][Jf]

@@ -349,7 +349,7 @@ class SolverISPH:
         # one launch: the pair loops are the wall rows', a small share of the particles
         wp.launch(wall_loads, dim=self.n, device=self.device,
                   inputs=[0, state_in.fields(), self._star, state_out.particle_p, state_out.particle_x, self.pairs,
-                          m.viscosity, self.ref],
+                          m.viscosity, self.ref, self.grad_corr],
                   outputs=[self.load_rows])
         self.load_reduce(self.load_rows, self.n)
 

@@ -28,10 +28,12 @@ def put3(out: wp.array2d(dtype=wp.float64), i: int, c: int, a: wp.vec3):
 
 @wp.kernel
 def wall_loads(offset: int, s: Fields, star: Fields, p: wp.array(dtype=float), x_new: wp.array(dtype=wp.vec3),
-               pr: Pairs, nu: float, ref: wp.vec3, out: wp.array2d(dtype=wp.float64)):
+               pr: Pairs, nu: float, ref: wp.vec3, grad_corr: wp.array(dtype=wp.mat33),
+               out: wp.array2d(dtype=wp.float64)):
     """The load rows (module docstring): ``s`` the start-of-step fields, ``star`` the predicted
     ones (x*, rho*), ``p`` the step's pressure, ``x_new`` the new positions, ``ref`` the moments'
-    reference point [m]."""
+    reference point [m], ``grad_corr`` the correction's gradient corrections (the pressure pair
+    as :func:`warp_isph.kernels.predict.correct` applies it)."""
     i = wp.tid() + offset
     sph = pr.sph
     zero = wp.vec3(0.0, 0.0, 0.0)
@@ -56,7 +58,8 @@ def wall_loads(offset: int, s: Fields, star: Fields, p: wp.array(dtype=float), x
             # pressure pair at the predicted positions (walls do not move)
             rho_j = star.rho[j]
             rij = xi - star.x[j]
-            gw = kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
+            g = kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
+            gw = 0.5 * (grad_corr[i] * g + grad_corr[j] * g)
             fp -= sph.mass * sph.mass * (pi_term + p[j] / (rho_j * rho_j)) * gw
             if nu > 0.0:
                 # viscous pair at the start-of-step positions, wall velocity 0

@@ -87,10 +87,13 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
             p_term: wp.array(dtype=float), pr: Pairs, dt: wp.array(dtype=float), box: TankBox,
             grad_corr: wp.array(dtype=wp.mat33), out: Fields, p_out: wp.array(dtype=float),
             wall_hits: wp.array(dtype=wp.int32)):
-    """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions, times the
-    particle's gradient correction ``grad_corr`` (:func:`gradient_correction`; the identity
-    without it); the position update (8) is trapezoidal, r_n+1 = r_n + (u_n + u_n+1) dt / 2.
-    ``p_term``: p / rho^2 of every particle (:func:`pressure_term`)."""
+    """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions, each pair's
+    kernel gradient corrected by the mean of its two particles' corrections ``grad_corr``
+    (:func:`gradient_correction`; the identity without it), (L_i + L_j) grad_i W_ij / 2: the
+    pair force stays antisymmetric, so the liquid's momentum is conserved and the walls'
+    loads (:mod:`.loads`) are the exact reaction; the position update (8) is trapezoidal,
+    r_n+1 = r_n + (u_n + u_n+1) dt / 2. ``p_term``: p / rho^2 of every particle
+    (:func:`pressure_term`)."""
     i = wp.tid() + offset
     sph = pr.sph
     p_i = float(p_solve[i])
@@ -109,8 +112,8 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
         j = pr.index[i, k]
         k += 1
         rij = xi - star.x[j]
-        a -= sph.mass * (pi_term + p_term[j]) * kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
-    a = grad_corr[i] * a
+        g = kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
+        a -= sph.mass * (pi_term + p_term[j]) * (0.5 * (grad_corr[i] * g + grad_corr[j] * g))
     vn = star.v[i] + a * dt[0]
     xn = s.x[i] + 0.5 * (s.v[i] + vn) * dt[0]
     # Safeguard: a particle that crossed a wall surface of the (box) tank is put back on
