@@ -46,17 +46,17 @@ def test_seed_sloshing_period_and_loss_coarse(seed_coarse):
     """Seed case at 2.5 mm (20 particles over the depth) for three periods, default scheme,
     fitted on cog_x (inviscid: every loss is numerical).
 
-    Measured: period within 0.5 % of third order at 4, 2 and 1 mm, loss 1.50 / 0.54 / 0.17
-    %/period (validation/free_sloshing.py); here 0.68 %/period, 1.04 % without the pressure
-    gradient's kernel-gradient correction. Bounds here: period within 1.5 %; loss under 0.85
-    %/period, which the scheme without the correction fails, as do the seed's recipe (9-10
-    %/period) and the earlier default (cubic spline at h = 1.7 dx, seed wall rows: 6.8 %/period
-    at 2.5 mm) by far.
+    Measured: period within 0.75 % of third order at 4, 2 and 1 mm, loss 1.51 / 0.37 / 0.02
+    %/period (validation/free_sloshing.py); here 0.31 %/period, 1.04 % without the kernel-gradient
+    correction of the pressure pairs. Bounds here: period within 1.5 %; loss under 0.6 %/period,
+    which the scheme without the correction fails, as do the seed's recipe (9-10 %/period) and
+    the earlier default (cubic spline at h = 1.7 dx, seed wall rows: 6.8 %/period at 2.5 mm) by
+    far.
     """
     T3 = third_order_period(0.1, 0.05, 0.005)
     fit = seed_coarse
     assert abs(fit["period"] / T3 - 1.0) < 0.015
-    assert fit["loss"] < 0.0085
+    assert fit["loss"] < 0.006
     # the liquid's centre of gravity under a surface a cos(pi x'/L) over a depth h lies
     # 2 a L / (pi^2 h) = 2.03 mm off the centre: the fit's first-harmonic amplitude at t = 0
     # (10 %: the lattice fills the cosine in whole particles, a staircase of step dx)
