@@ -100,9 +100,10 @@ class Scheme:
         shifting: coefficient A of the particle shifting after each step
             (0 = off): dr = -A h |u| dt grad C (Lind et al. 2012; Skillen et
             al. 2013; :mod:`warp_isph.kernels.shifting`).
-        gradient_correction: the correction's pressure gradient times the
-            kernel-gradient correction matrix of each particle whose support
-            the free surface does not cut
+        gradient_correction: each pressure pair of the correction (and of
+            the wall loads) kernel-gradient corrected with the mean of its two
+            particles' matrices, the matrix the identity for a particle whose
+            support the free surface cuts
             (:func:`warp_isph.kernels.predict.gradient_correction`).
     """
 

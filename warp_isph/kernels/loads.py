@@ -14,6 +14,7 @@ columns 0-2 pressure force, 3-5 viscous force, 6-8 pressure moment,
 import warp as wp
 
 from .types import Fields, Pairs
+from .predict import corrected_pair_gradient
 from .sph import kernel_grad, viscous_coefficient
 
 LOAD_ROW_WIDTH = 16
@@ -46,6 +47,7 @@ def wall_loads(offset: int, s: Fields, star: Fields, p: wp.array(dtype=float), x
         out[i, 15] = wp.float64(sph.mass)
         return
     xi = s.x[i]
+    l_i = grad_corr[i]
     pi_term = p[i] / (sph.rho_ref * sph.rho_ref)
     fp = wp.vec3(0.0, 0.0, 0.0)
     fv = wp.vec3(0.0, 0.0, 0.0)
@@ -58,8 +60,7 @@ def wall_loads(offset: int, s: Fields, star: Fields, p: wp.array(dtype=float), x
             # pressure pair at the predicted positions (walls do not move)
             rho_j = star.rho[j]
             rij = xi - star.x[j]
-            g = kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
-            gw = 0.5 * (grad_corr[i] * g + grad_corr[j] * g)
+            gw = corrected_pair_gradient(l_i, grad_corr[j], kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind))
             fp -= sph.mass * sph.mass * (pi_term + p[j] / (rho_j * rho_j)) * gw
             if nu > 0.0:
                 # viscous pair at the start-of-step positions, wall velocity 0

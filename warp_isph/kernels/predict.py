@@ -10,6 +10,15 @@ from .types import Fields, FrameMotion, Pairs, ROW_UNKNOWN, TankBox, body_force
 GRADIENT_CORRECTION_MIN_DET = wp.constant(0.1)
 
 
+@wp.func
+def corrected_pair_gradient(l_i: wp.mat33, l_j: wp.mat33, g: wp.vec3) -> wp.vec3:
+    """A pressure pair's kernel gradient ``g`` = grad_i W_ij corrected by the mean of its two
+    particles' matrices (:func:`gradient_correction`), (L_i + L_j) g / 2: antisymmetric in i and
+    j, as the plain pair, so the correction (:func:`correct`) and the wall loads
+    (:mod:`.loads`) apply equal and opposite forces."""
+    return 0.5 * (l_i * g + l_j * g)
+
+
 @wp.kernel
 def predict(offset: int, s: Fields, pr: Pairs, nu: float, frame: wp.array(dtype=FrameMotion), dt: wp.array(dtype=float),
             plane_normal: wp.vec3, theta: float, side_damping: float, wall_ustar: float,
@@ -88,10 +97,10 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
             grad_corr: wp.array(dtype=wp.mat33), out: Fields, p_out: wp.array(dtype=float),
             wall_hits: wp.array(dtype=wp.int32)):
     """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions, each pair's
-    kernel gradient corrected by the mean of its two particles' corrections ``grad_corr``
-    (:func:`gradient_correction`; the identity without it), (L_i + L_j) grad_i W_ij / 2: the
-    pair force stays antisymmetric, so the liquid's momentum is conserved and the walls'
-    loads (:mod:`.loads`) are the exact reaction; the position update (8) is trapezoidal,
+    kernel gradient corrected by :func:`corrected_pair_gradient` from ``grad_corr``
+    (:func:`gradient_correction`; the identity without it): the pair force stays
+    antisymmetric, so the liquid's momentum is conserved and the walls' loads (:mod:`.loads`)
+    are the exact reaction; the position update (8) is trapezoidal,
     r_n+1 = r_n + (u_n + u_n+1) dt / 2. ``p_term``: p / rho^2 of every particle
     (:func:`pressure_term`)."""
     i = wp.tid() + offset
@@ -105,6 +114,7 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
         return
     xi = star.x[i]
     pi_term = p_term[i]
+    l_i = grad_corr[i]
     a = wp.vec3(0.0, 0.0, 0.0)
     kn = pr.count[i]
     k = int(0)
@@ -112,8 +122,8 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
         j = pr.index[i, k]
         k += 1
         rij = xi - star.x[j]
-        g = kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind)
-        a -= sph.mass * (pi_term + p_term[j]) * (0.5 * (grad_corr[i] * g + grad_corr[j] * g))
+        g = corrected_pair_gradient(l_i, grad_corr[j], kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind))
+        a -= sph.mass * (pi_term + p_term[j]) * g
     vn = star.v[i] + a * dt[0]
     xn = s.x[i] + 0.5 * (s.v[i] + vn) * dt[0]
     # Safeguard: a particle that crossed a wall surface of the (box) tank is put back on
