@@ -110,6 +110,8 @@ class SolverISPH:
         self.p_term = z(float)      # p / rho*^2 (walls: rho_ref) [m^5 / (kg s^2)]
         # the correction's kernel-gradient correction matrices (the identity where none applies)
         self.grad_corr = wp.full(n, wp.mat33(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), dtype=wp.mat33, device=dev)
+        # their moment matrices, from the position-divergence pass (fluid rows) [-]
+        self.moment = z(wp.mat33, n if sch.gradient_correction else 1)
         self.liquid = z(float)
         self.div_v = z(float)
         self.p_dir = z(float)
@@ -277,10 +279,12 @@ class SolverISPH:
                   outputs=[self.volume], device=dev)
         sf = self.surface
         measure = self.ratio
-        if self.scheme.free_surface == "divergence":
+        moments = int(self.scheme.gradient_correction)
+        if self.scheme.free_surface == "divergence" or moments:
             # the fluid rows only: the wall rows' classification does not read it
-            self.rows.launch(KS.div_position, nf, [star, self.volume, pr],
-                             [self.surface_measure])
+            self.rows.launch(KS.div_position, nf, [star, self.volume, pr, moments, self.plane_normal],
+                             [self.surface_measure, self.moment])
+        if self.scheme.free_surface == "divergence":
             measure = self.surface_measure
         wp.launch(KS.classify, dim=n,
                   inputs=[self.ratio, measure, self.fluid_nbrs, pr, sf.surface,
@@ -337,8 +341,7 @@ class SolverISPH:
                   outputs=[self.p_term], device=self.device)
         if self.scheme.gradient_correction:
             self.rows.launch(KS.gradient_correction, self.n, split=m.n_fluid,
-                             inputs=[self._star, self.volume, self.pairs, self.dirichlet, self.plane_normal],
-                             outputs=[self.grad_corr])
+                             inputs=[self.moment, self.pairs, self.dirichlet], outputs=[self.grad_corr])
         self.rows.launch(KS.correct, self.n, split=m.n_fluid, counter=self.wall_hits,
                   inputs=[state_in.fields(), self._star, self.cg.x, self.p_term, self.pairs, self.dt, self._box,
                           self.grad_corr],

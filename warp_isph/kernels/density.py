@@ -55,13 +55,19 @@ def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.arra
 
 
 @wp.kernel
-def div_position(offset: int, star: Fields, volume: wp.array(dtype=float), pr: Pairs, out: wp.array(dtype=float)):
+def div_position(offset: int, star: Fields, volume: wp.array(dtype=float), pr: Pairs, moments: int,
+                 plane_normal: wp.vec3, out: wp.array(dtype=float), moment: wp.array(dtype=wp.mat33)):
     """div r = -sum_j V_j r_ij . grad_i W_ij (= dimension inside the liquid); V from
-    :func:`particle_volume`. The pairs beyond the support add exactly 0 and are skipped."""
+    :func:`particle_volume`. The pairs beyond the support add exactly 0 and are skipped. With
+    ``moments`` = 1, from the same pairs, the moment matrix of the kernel-gradient correction,
+    n (x) n - sum_j V_j grad_i W_ij (x) r_ij = n (x) n + sum_j V_j grad_i W_ij (x) (r_j - r_i),
+    n the 2D section's normal ``plane_normal`` (zero in 3D), whose trace is div r + |n|^2
+    (:func:`warp_isph.kernels.predict.gradient_correction` inverts it)."""
     i = wp.tid() + offset
     sph = pr.sph
     xi = star.x[i]
     s = float(0.0)
+    am = wp.outer(plane_normal, plane_normal)
     kn = pr.count[i]
     k = int(0)
     while k < kn:
@@ -71,8 +77,13 @@ def div_position(offset: int, star: Fields, volume: wp.array(dtype=float), pr: P
         if beyond_support(rij, sph.inv_h):
             continue
         r2 = wp.dot(rij, rij)
-        s -= volume[j] * r2 * kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
+        f = kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
+        s -= volume[j] * r2 * f
+        if moments != 0:
+            am -= volume[j] * wp.outer(rij * f, rij)
     out[i] = s
+    if moments != 0:
+        moment[i] = am
 
 
 @wp.kernel

@@ -148,24 +148,22 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
 
 
 @wp.kernel
-def gradient_correction(offset: int, star: Fields, volume: wp.array(dtype=float), pr: Pairs,
-                        dirichlet: wp.array(dtype=wp.int32), plane_normal: wp.vec3, out: wp.array(dtype=wp.mat33)):
+def gradient_correction(offset: int, moment: wp.array(dtype=wp.mat33), pr: Pairs,
+                        dirichlet: wp.array(dtype=wp.int32), out: wp.array(dtype=wp.mat33)):
     """The kernel-gradient correction of the pressure gradient (Bonet & Lok 1999; in ISPH Khayyer,
     Gotoh & Shao 2008): L_i = (sum_j V_j grad_i W_ij (x) (r_j - r_i))^-1 at the predicted
-    positions, so that L_i sum_j V_j (f_j - f_i) grad_i W_ij is exact for a linear f. The identity
-    for wall particles and for fluid particles that are, or have a fluid neighbour that is, a
-    Dirichlet row (the free surface truncates their support: the matrix there corrects towards a
-    one-sided gradient), and where the matrix is nearly singular. In 2D the section's normal
-    ``plane_normal`` fills the missing direction (zero in 3D). V_j from :func:`particle_volume`
-    (m / rho_ref for walls: the wall lattice completes the support)."""
+    positions, so that L_i sum_j V_j (f_j - f_i) grad_i W_ij is exact for a linear f; the moment
+    matrix comes from the position-divergence pass (:func:`warp_isph.kernels.density.div_position`,
+    V_j = m / rho*, m / rho_ref for walls: the wall lattice completes the support; in 2D the
+    section's normal fills the missing direction). The identity for wall particles and for fluid
+    particles that are, or have a listed fluid neighbour that is, a Dirichlet row (the free
+    surface truncates their support: the matrix there corrects towards a one-sided gradient), and
+    where the matrix is nearly singular."""
     i = wp.tid() + offset
     ident = wp.mat33(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
     out[i] = ident
     if i >= pr.n_fluid or dirichlet[i] != ROW_UNKNOWN:
         return
-    sph = pr.sph
-    xi = star.x[i]
-    am = wp.outer(plane_normal, plane_normal)
     kn = pr.count[i]
     k = int(0)
     while k < kn:
@@ -173,9 +171,6 @@ def gradient_correction(offset: int, star: Fields, volume: wp.array(dtype=float)
         k += 1
         if j < pr.n_fluid and dirichlet[j] != ROW_UNKNOWN:
             return
-        rij = xi - star.x[j]
-        if beyond_support(rij, sph.inv_h):
-            continue
-        am -= volume[j] * wp.outer(kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind), rij)
+    am = moment[i]
     if wp.determinant(am) > GRADIENT_CORRECTION_MIN_DET:
         out[i] = wp.inverse(am)
