@@ -125,7 +125,7 @@ def test_wall_contact_needs_liquid_within_three_quarters_of_the_support():
     sph = sph_constants(0.1, 1000.0, 1.0 / h, kernel_alpha("cubic", 2, h), kernel_id("cubic"))
     wp.launch(KS.density, dim=n, inputs=[0, fields(xa, va, rho), pairs(count, index, nf, sph),
                                          float(KS.WALL_CONTACT_Q)],
-              outputs=[rho, div, contact, liquid], device=DEVICE)
+              outputs=[rho, div, contact, liquid, wp.zeros(index.shape, dtype=float, device=DEVICE)], device=DEVICE)
     c = contact.numpy()
     assert KS.WALL_CONTACT_Q == 1.5
     assert c[2] == 1 and c[3] == 0

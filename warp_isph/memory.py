@@ -7,13 +7,13 @@ import os
 from .errors import CaseError
 
 BYTES_PER_PARTICLE = 256          # particle fields, PPE vectors, solver buffers [bytes]
-BYTES_PER_NEIGHBOUR = 21          # neighbour index, PPE weight, pair buffers, per list slot [bytes]
+BYTES_PER_NEIGHBOUR = 25          # neighbour index, kernel factor, PPE weight, pair buffers, per list slot [bytes]
 USABLE_FRACTION = 0.9
 
 
 def solver_bytes(n: int, max_neighbours: int, multigrid: bool = False) -> int:
     """Bytes of device arrays a solver of ``n`` particles with neighbour lists ``max_neighbours`` wide
-    holds (measured: 2.3 kB per particle in 2D at 101 slots, 11 kB in 3D at 541), with the
+    holds (measured: 2.9 kB per particle in 2D at 101 slots, 13 kB in 3D at 541), with the
     multigrid preconditioner's scratch (416 bytes per particle, allocated at the first solve) when
     ``multigrid``."""
     from .kernels.amg_cpu import SCRATCH_BYTES_PER_ROW

@@ -97,6 +97,8 @@ class SolverISPH:
         self.rows = RowLauncher(dev, resolve_threads(cfg.threads))
         self.nbr_count = z(wp.int32)
         self.nbr_index = z(wp.int32, (n, self.max_nbrs))
+        # F = (dW/dr) / r of each listed pair at the step's predicted positions (the density pass)
+        self.pair_f = z(float, (n, self.max_nbrs))
         # the pair passes' common argument: the neighbour lists, the fluid count and the constants
         self.pairs = pairs(self.nbr_count, self.nbr_index, model.n_fluid, self.sph)
         self.overflow = z(wp.int32, 1)
@@ -273,7 +275,7 @@ class SolverISPH:
         m, dev, n, nf, pr = self.model, self.device, self.n, self.model.n_fluid, self.pairs
         star = self._star
         self.rows.launch(KS.density, n, [star, pr, self._contact_q],
-                         [self.rho_star, self.div_v, self.fluid_nbrs, self.liquid])
+                         [self.rho_star, self.div_v, self.fluid_nbrs, self.liquid, self.pair_f])
         wp.launch(KS.density_ratio, dim=n, inputs=[self.rho_star, self.rho_rest], outputs=[self.ratio], device=dev)
         wp.launch(KS.particle_volume, dim=n, inputs=[self.rho_star, nf, m.particle_mass, m.rho_ref],
                   outputs=[self.volume], device=dev)
@@ -282,7 +284,7 @@ class SolverISPH:
         moments = int(self.scheme.gradient_correction)
         if self.scheme.free_surface == "divergence" or moments:
             # the fluid rows only: the wall rows' classification does not read it
-            self.rows.launch(KS.div_position, nf, [star, self.volume, pr, moments, self.plane_normal],
+            self.rows.launch(KS.div_position, nf, [star, self.volume, pr, self.pair_f, moments, self.plane_normal],
                              [self.surface_measure, self.moment])
         if self.scheme.free_surface == "divergence":
             measure = self.surface_measure
@@ -301,7 +303,7 @@ class SolverISPH:
 
     def _assemble(self, state_in: State, state_out: State, control: Control) -> None:
         self.rows.launch(KS.assemble_ppe, self.n,
-                  inputs=[self._star, self.pairs, self.dirichlet, self.p_dir, state_in.particle_p,
+                  inputs=[self._star, self.pairs, self.pair_f, self.dirichlet, self.p_dir, state_in.particle_p,
                           self.rho_rest, self.div_v, self._w_div, self._w_rho, self._dt_rho, self._rho_near,
                           self.dt, self._wall_neumann, control.frame],
                   outputs=[self.ppe, self.cg.b, self.cg.x])
@@ -343,7 +345,7 @@ class SolverISPH:
             self.rows.launch(KS.gradient_correction, self.n, split=m.n_fluid,
                              inputs=[self.moment, self.pairs, self.dirichlet], outputs=[self.grad_corr])
         self.rows.launch(KS.correct, self.n, split=m.n_fluid, counter=self.wall_hits,
-                  inputs=[state_in.fields(), self._star, self.cg.x, self.p_term, self.pairs, self.dt, self._box,
+                  inputs=[state_in.fields(), self._star, self.cg.x, self.p_term, self.pairs, self.pair_f, self.dt, self._box,
                           self.grad_corr],
                   outputs=[state_out.fields(), state_out.particle_p])
 

@@ -95,5 +95,5 @@ def wall_rest_density(b, walls: np.ndarray, full: np.ndarray, mass: float, dev) 
     alpha = kernel_alpha(b.kernel, b.tank.dim, b.h)
     sph = sph_constants(mass, 1.0, 1.0 / b.h, alpha, kernel_id(b.kernel))
     wp.launch(KS.density, dim=n, inputs=[0, fields(x, vel, rho), pairs(count, index, 0, sph), 2.0],
-              outputs=[rho, div, nfl, liquid], device=dev)
+              outputs=[rho, div, nfl, liquid, wp.zeros(index.shape, dtype=float, device=dev)], device=dev)
     return rho.numpy()[: len(walls)]

@@ -3,13 +3,14 @@
 
 import warp as wp
 
-from .sph import beyond_support, kernel_grad_factor, kernel_w, kernel_w_grad_factor, pair_density
+from .sph import beyond_support, kernel_w, kernel_w_grad_factor, pair_density
 from .types import Fields, Pairs
 
 
 @wp.kernel
 def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.array(dtype=float),
-            div_v: wp.array(dtype=float), fluid_neighbours: wp.array(dtype=wp.int32), liquid: wp.array(dtype=float)):
+            div_v: wp.array(dtype=float), fluid_neighbours: wp.array(dtype=wp.int32), liquid: wp.array(dtype=float),
+            pair_f: wp.array2d(dtype=float)):
     """Summation density, eq. (13) with A = rho, over fluid and wall particles,
     and the velocity divergence in difference form,
     div u_i = sum_j (m/rho_ref) (u_j - u_i) . grad_i W_ij (exact for a uniform
@@ -20,7 +21,11 @@ def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.arra
     fraction of the support the walls leave, c_f / (1 - c_w), c_f and c_w the
     colour sums sum V W over the fluid (self included) and over the walls,
     V = m / rho_ref: 1 inside the liquid and next to a wall, the flat-lattice
-    values at a free surface, small for a splash against a wall."""
+    values at a free surface, small for a splash against a wall. And the kernel
+    gradient factor F = (dW/dr) / r of every listed pair into ``pair_f`` (same shape
+    as the list; 0 beyond the support): the step's later passes at the same
+    positions (:func:`div_position`, the PPE rows, the correction) read it instead
+    of evaluating the kernel again (the very same float)."""
     i = wp.tid() + offset
     sph = pr.sph
     xi = star.x[i]
@@ -34,12 +39,15 @@ def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.arra
     k = int(0)
     while k < kn:
         j = pr.index[i, k]
-        k += 1
         rij = xi - star.x[j]
         if beyond_support(rij, sph.inv_h):
+            pair_f[i, k] = 0.0
+            k += 1
             continue
         r2 = wp.dot(rij, rij)
         w, f = kernel_w_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
+        pair_f[i, k] = f
+        k += 1
         s += sph.mass * w
         d += wp.dot(star.v[j] - vi, rij) * f
         if j < pr.n_fluid:
@@ -55,10 +63,11 @@ def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.arra
 
 
 @wp.kernel
-def div_position(offset: int, star: Fields, volume: wp.array(dtype=float), pr: Pairs, moments: int,
-                 plane_normal: wp.vec3, out: wp.array(dtype=float), moment: wp.array(dtype=wp.mat33)):
+def div_position(offset: int, star: Fields, volume: wp.array(dtype=float), pr: Pairs, pair_f: wp.array2d(dtype=float),
+                 moments: int, plane_normal: wp.vec3, out: wp.array(dtype=float), moment: wp.array(dtype=wp.mat33)):
     """div r = -sum_j V_j r_ij . grad_i W_ij (= dimension inside the liquid); V from
-    :func:`particle_volume`. The pairs beyond the support add exactly 0 and are skipped. With
+    :func:`particle_volume`, F from :func:`density` (``pair_f``). The pairs beyond the support
+    add exactly 0 and are skipped. With
     ``moments`` = 1, from the same pairs, the moment matrix of the kernel-gradient correction,
     n (x) n - sum_j V_j grad_i W_ij (x) r_ij = n (x) n + sum_j V_j grad_i W_ij (x) (r_j - r_i),
     n the 2D section's normal ``plane_normal`` (zero in 3D), whose trace is div r + |n|^2
@@ -72,12 +81,12 @@ def div_position(offset: int, star: Fields, volume: wp.array(dtype=float), pr: P
     k = int(0)
     while k < kn:
         j = pr.index[i, k]
+        f = pair_f[i, k]
         k += 1
         rij = xi - star.x[j]
         if beyond_support(rij, sph.inv_h):
             continue
         r2 = wp.dot(rij, rij)
-        f = kernel_grad_factor(r2, sph.inv_h, sph.alpha, sph.kind)
         s -= volume[j] * r2 * f
         if moments != 0:
             am -= volume[j] * wp.outer(rij * f, rij)

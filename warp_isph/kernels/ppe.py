@@ -3,19 +3,20 @@
 
 import warp as wp
 
-from .sph import beyond_support, laplacian_weight, pair_density
+from .sph import beyond_support, laplacian_weight_f, pair_density
 from .types import Fields, FrameMotion, PPEMatrix, Pairs, ROW_OUT, ROW_UNKNOWN, body_force
 
 
 @wp.kernel
-def assemble_ppe(offset: int, star: Fields, pr: Pairs, dirichlet: wp.array(dtype=wp.int32),
+def assemble_ppe(offset: int, star: Fields, pr: Pairs, pair_f: wp.array2d(dtype=float), dirichlet: wp.array(dtype=wp.int32),
                  p_dir: wp.array(dtype=float), p_prev: wp.array(dtype=float), rho_rest: wp.array(dtype=float),
                  div_v: wp.array(dtype=float), w_div: float, w_rho: float, dt_rho: float, rho_near_surface: float,
                  dt: wp.array(dtype=float), wall_neumann: int, frame: wp.array(dtype=FrameMotion), mat: PPEMatrix,
                  rhs: wp.array(dtype=wp.float64), x0: wp.array(dtype=wp.float64)):
     """Rows of M p = b, M = -(Laplacian (19)), symmetric positive definite.
 
-    Stored compact in ``mat``: row i has ``mat.count[i]`` off-diagonal entries
+    The pair weights from the kernel gradient factors of the density pass (``pair_f``,
+    :func:`warp_isph.kernels.density.density`). Stored compact in ``mat``: row i has ``mat.count[i]`` off-diagonal entries
     ``mat.offd[i, k]`` at columns ``mat.col[i, k]``, only the non-zero couplings
     to unknowns (neighbours beyond the support, Dirichlet and inactive
     columns are dropped), so the CG's products touch no padding.
@@ -77,6 +78,7 @@ def assemble_ppe(offset: int, star: Fields, pr: Pairs, dirichlet: wp.array(dtype
     k = int(0)
     while k < kn:
         j = pr.index[i, k]
+        f = pair_f[i, k]
         k += 1
         dj = dirichlet[j]
         if dj == ROW_OUT:
@@ -87,7 +89,7 @@ def assemble_ppe(offset: int, star: Fields, pr: Pairs, dirichlet: wp.array(dtype
         if beyond_support(rij, sph.inv_h):
             continue
         rho_j = pair_density(j, pr.n_fluid, star.rho, sph.rho_ref)
-        w = laplacian_weight(rij, rho_i, rho_j, sph.mass, sph.inv_h, sph.alpha, sph.kind, sph.eta2)
+        w = laplacian_weight_f(wp.dot(rij, rij), f, rho_i, rho_j, sph.mass, sph.eta2)
         if w == 0.0:
             continue
         d += wp.float64(w)

@@ -3,7 +3,7 @@
 
 import warp as wp
 
-from .sph import beyond_support, kernel_grad, pair_density, viscous_coefficient
+from .sph import beyond_support, pair_density, viscous_coefficient
 from .types import Fields, FrameMotion, Pairs, ROW_UNKNOWN, TankBox, body_force
 
 # below this determinant of the moment matrix the gradient is left uncorrected
@@ -93,7 +93,7 @@ def pressure_term(p: wp.array(dtype=wp.float64), rho: wp.array(dtype=float), n_f
 
 @wp.kernel
 def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(dtype=wp.float64),
-            p_term: wp.array(dtype=float), pr: Pairs, dt: wp.array(dtype=float), box: TankBox,
+            p_term: wp.array(dtype=float), pr: Pairs, pair_f: wp.array2d(dtype=float), dt: wp.array(dtype=float), box: TankBox,
             grad_corr: wp.array(dtype=wp.mat33), out: Fields, p_out: wp.array(dtype=float),
             wall_hits: wp.array(dtype=wp.int32)):
     """Eqs. (6)-(8) with the symmetric gradient (17), at the predicted positions, each pair's
@@ -102,7 +102,7 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
     antisymmetric, so the liquid's momentum is conserved and the walls' loads (:mod:`.loads`)
     are the exact reaction; the position update (8) is trapezoidal,
     r_n+1 = r_n + (u_n + u_n+1) dt / 2. ``p_term``: p / rho^2 of every particle
-    (:func:`pressure_term`)."""
+    (:func:`pressure_term`); grad_i W_ij = F r_ij with F from the density pass (``pair_f``)."""
     i = wp.tid() + offset
     sph = pr.sph
     p_i = float(p_solve[i])
@@ -120,9 +120,9 @@ def correct(offset: int, slot: int, s: Fields, star: Fields, p_solve: wp.array(d
     k = int(0)
     while k < kn:
         j = pr.index[i, k]
-        k += 1
         rij = xi - star.x[j]
-        g = corrected_pair_gradient(l_i, grad_corr[j], kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind))
+        g = corrected_pair_gradient(l_i, grad_corr[j], rij * pair_f[i, k])
+        k += 1
         a -= sph.mass * (pi_term + p_term[j]) * g
     vn = star.v[i] + a * dt[0]
     xn = s.x[i] + 0.5 * (s.v[i] + vn) * dt[0]

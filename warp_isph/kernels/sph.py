@@ -96,8 +96,14 @@ def laplacian_weight(rij: wp.vec3, rho_i: float, rho_j: float, m_j: float,
     w_ij = -8 m_j r^2 F / ((rho_i + rho_j)^2 (r^2 + eta^2)) >= 0, F = (dW/dr) / r.
     """
     r2 = wp.dot(rij, rij)
+    return laplacian_weight_f(r2, kernel_grad_factor(r2, inv_h, alpha, kind), rho_i, rho_j, m_j, eta2)
+
+
+@wp.func
+def laplacian_weight_f(r2: float, f: float, rho_i: float, rho_j: float, m_j: float, eta2: float) -> float:
+    """:func:`laplacian_weight` from the pair's r^2 and F = (dW/dr) / r already known."""
     s = rho_i + rho_j
-    return -8.0 * m_j * r2 * kernel_grad_factor(r2, inv_h, alpha, kind) / (s * s * (r2 + eta2))
+    return -8.0 * m_j * r2 * f / (s * s * (r2 + eta2))
 
 
 @wp.func
