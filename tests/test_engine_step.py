@@ -59,6 +59,46 @@ def test_a_state_snapshot_steps_again_bit_for_bit():
     assert np.array_equal(fa, solver.loads().force) and a.scalars() == b.scalars()
 
 
+def test_the_step_reuses_the_kernel_factors_and_moments_of_its_predicted_positions():
+    """The density pass stores F = (dW/dr) / r of every listed pair for the later passes of the
+    step, and the position-divergence pass the gradient correction's moment matrix: both equal
+    an independent float64 evaluation at the step's predicted positions x* (F to 1e-5 of its
+    largest value, exactly 0 beyond the support; the moments to 1e-4). F at the lattice
+    positions 12 steps earlier (0.2 l0 away) misses by far more: the check sees positions."""
+    from warp_isph.smoothing import kernel_alpha
+
+    model = ModelBuilder(Tank(size=(0.1, 0.065)), 0.004).fill(0.05).finalize("cpu")
+    solver, control = SolverISPH(model), model.control()
+    control.set_motion(accel=(2.0, 0.0, 0.0))
+    _stepped(solver, model, model.state(), control, 12)
+    h, nf = model.h, model.n_fluid
+    x = solver.x_star.numpy().astype(np.float64)
+    count, index = solver.nbr_count.numpy(), solver.nbr_index.numpy()
+    rows = np.repeat(np.arange(model.n), count)
+    cols = np.concatenate([index[i, :c] for i, c in enumerate(count)])
+    rij = x[rows] - x[cols]
+    alpha = kernel_alpha("wendland", 2, h)
+
+    def factor(r):
+        q = np.linalg.norm(r, axis=1) / h
+        return q, np.where(q < 2.0, -5.0 * alpha / h**2 * np.clip(1.0 - 0.5 * q, 0.0, None) ** 3, 0.0)
+
+    q, f = factor(rij)
+    got = np.concatenate([solver.pair_f.numpy()[i, :c] for i, c in enumerate(count)])
+    tol = 1e-5 * np.max(np.abs(f))
+    assert np.max(np.abs(got - f)) < tol
+    assert np.all(got[q > 2.0 + 1e-4] == 0.0)
+    lattice = model.state().particle_x.numpy().astype(np.float64)
+    assert np.max(np.abs(got - factor(lattice[rows] - lattice[cols])[1])) > 100 * tol
+    vol = solver.volume.numpy().astype(np.float64)
+    fluid = rows < nf
+    outer = (vol[cols] * f)[:, None, None] * rij[:, :, None] * rij[:, None, :]
+    moment = np.zeros((nf, 3, 3))
+    np.add.at(moment, rows[fluid], -outer[fluid])
+    moment += np.outer(solver.plane_normal, solver.plane_normal)
+    assert np.allclose(solver.moment.numpy()[:nf], moment, atol=1e-4)
+
+
 def test_bad_step_arguments_raise_before_anything_runs():
     """step() checks its arguments: a state of another model, one state as both input and output,
     dt of 0, negative, NaN or far above the stable step -- each a ValueError naming the problem,
