@@ -20,6 +20,12 @@ Faltinsen's x, left wall at y = -L/2).
    (no probe), with its free first mode's frequency and damping fitted; the
    same at other amplitudes (``--amplitudes``, default 2.5 and 10 mm): a
    second-order part grows as A^2, a linear error stays the same fraction.
+   And the probes against nonlinear potential flow of the same motion (a
+   high-order spectral solution, :mod:`sway_hos`, with its resolution checks),
+   which holds the second-order even modes and the odd modes' nonlinearity:
+   at A = 5 mm it is itself ~10 % (RMS) from the linear series. The elevation
+   passes on it: RMS(SPH - HOS) / RMS(HOS) < 10 % and the phase criterion;
+   the difference from the linear series is reported beside it.
 2. sigma = 0.5 omega_1, the same A (small: the wave is ~1.5 mm), ramped in
    over 2 forcing periods and run to 12.5 s: the horizontal force amplitude
    at the forcing frequency (least-squares fit of sin/cos at sigma plus the
@@ -59,6 +65,7 @@ import common  # noqa: E402
 
 from sway_theory import (AMP, L, M_LIQUID, OMEGA_1, OMEGA_2, SIGMA_MODES, fit_damping, fit_free_mode,  # noqa: E402
                          linear_response, series_cog, series_eta, spectral_peak, steady_force_ratio)
+from sway_hos import against_record, self_check  # noqa: E402
 from warp_isph.analysis import fit_forced_harmonic  # noqa: E402
 from warp_isph.figures import save_figure, subplots  # noqa: E402
 
@@ -158,6 +165,12 @@ def elevation_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str 
         s = sel & ok
         res[name] = float(np.sqrt(np.mean((eta_sph[s] - eta_series[s]) ** 2)) / np.sqrt(np.mean(eta_series[s] ** 2)))
     res.update(linear_parts(out, pr, 0.5 * (offset + float(offsets["right"])), sigma, x_probe, AMP))
+    nonlin, eta_hos, _ = against_record(motion, T_END_1, t, eta_sph, pr["right"] - float(offsets["right"]),
+                                        x_probe, eta_series)
+    nonlin["rms_diff_rel_target"] = RMS_TARGET
+    nonlin["rms_pass"] = bool(nonlin["rms_diff_rel"] < RMS_TARGET)
+    nonlin["reference_checks"] = self_check(motion, T_END_1, x_probe)
+    res["nonlinear"] = nonlin
     anti = 0.5 * (pr["left"] - pr["right"])
     for name, sel in (("first_half", t <= 0.5 * T_END_1), ("second_half", t > 0.5 * T_END_1)):
         s = sel & ok
@@ -169,7 +182,8 @@ def elevation_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str 
                                      "damping and frequency error at this spacing")
     res["max_volume_change"] = summ.get("max_volume_change")
     res["wall_crossings_safeguarded"] = summ.get("wall_crossings_safeguarded")
-    series = {"t": t, "sph": np.where(t > 0.0, eta_sph, np.nan), "series": eta_series, "wall": eta_wall, "linear_ramped": eta_lin}
+    series = {"t": t, "sph": np.where(t > 0.0, eta_sph, np.nan), "series": eta_series, "wall": eta_wall,
+              "linear_ramped": eta_lin, "hos": eta_hos}
     return {"summary": res, "series": series}
 
 
@@ -209,7 +223,10 @@ def linear_parts(out: Path, pr: dict, offset: float, sigma: float, x_probe: floa
 
 
 def amplitude_scan(spacing: float, amps: list[float], reuse: bool, extra: list[str], tag: str) -> list[dict]:
-    """:func:`linear_parts` of the elevation run at other sway amplitudes (the same case otherwise)."""
+    """:func:`linear_parts` of the elevation run at other sway amplitudes (the same case otherwise),
+    and the probes against the nonlinear reference of each amplitude (:mod:`sway_hos`)."""
+    from warp_isph.case import Case
+
     rows = []
     sigma, x_probe = RATIO_1 * OMEGA_1, PROBE_Y + 0.5 * L
     for amp in amps:
@@ -220,6 +237,9 @@ def amplitude_scan(spacing: float, amps: list[float], reuse: bool, extra: list[s
         pr = common.read_csv(out / "probes.csv")
         offset = 0.5 * sum(float(v) for v in common.still_water_probes("sway-sloshing", over).values())
         row = linear_parts(out, pr, offset, sigma, x_probe, amp)
+        motion = Case.load("sway-sloshing", over).motion()
+        row["nonlinear"] = against_record(motion, T_END_1, pr["time"], pr["left"] - offset, pr["right"] - offset,
+                                          x_probe, series_eta(pr["time"], sigma, x_probe, amp=amp))[0]
         row.update(wall_time_s=wall, wall_crossings_safeguarded=summ.get("wall_crossings_safeguarded"))
         rows.append(row)
     return rows
@@ -270,10 +290,12 @@ def figure(el: dict, fo: dict, path: Path) -> None:
     s, e = el["series"], el["summary"]
     ax[0].plot(s["t"], 1000 * s["series"], "k-", lw=1.2, label="Faltinsen linear series (200 modes), at the probe")
     ax[0].plot(s["t"], 1000 * s["linear_ramped"], "c--", lw=0.8, label="linear, the case's ramped start")
+    ax[0].plot(s["t"], 1000 * s["hos"], "b-", lw=0.8,
+               label=f"nonlinear potential flow (HOS): warp_isph differs by {100 * e['nonlinear']['rms_diff_rel']:.1f} %")
     ax[0].plot(s["t"], 1000 * s["sph"], "r-", lw=1.0, label=f"warp_isph, dx = {1000 * e['spacing_m']:g} mm")
     ax[0].set(xlabel="t [s]", ylabel="eta [mm]",
-              title=f"sigma/omega_1 = {RATIO_1}: elevation 5 % of L from the left wall; RMS diff "
-                    f"{100 * e['rms_diff_rel']:.1f} % (target < {100 * RMS_TARGET:g} %), "
+              title=f"sigma/omega_1 = {RATIO_1}: elevation 5 % of L from the left wall; RMS diff from the "
+                    f"linear series {100 * e['rms_diff_rel']:.1f} % (target < {100 * RMS_TARGET:g} %), "
                     f"lag {1000 * e['xcorr_lag_s']:.0f} ms")
     ax[0].legend(fontsize=8, loc="upper left")
     ax[0].grid(alpha=0.3)
@@ -313,20 +335,28 @@ def main(argv=None) -> int:
     e = el["summary"]
     log.info("elevation: RMS diff %.1f %% of the series' RMS, lag %.0f ms", 100 * e["rms_diff_rel"],
              1000 * e["xcorr_lag_s"])
-    result = {"case": "sway-sloshing", "reference": "Faltinsen 1978 linear",
+    result = {"case": "sway-sloshing", "reference": "Faltinsen 1978 linear; nonlinear potential flow (HOS, sway_hos.py)",
               "frames": "tank frame y-z section; sway along +y; force of the liquid on the tank, tank axes",
               "reference_check": ref, "elevation": e}
-    passed = ref["agrees_with_table"] and e["rms_pass"] and e["phase_pass"]
+    log.info("elevation against nonlinear potential flow (HOS): RMS diff %.1f %% (the reference itself is "
+             "%.1f %% from the linear series)", 100 * e["nonlinear"]["rms_diff_rel"],
+             100 * e["nonlinear"]["reference_vs_series_rms_rel"])
+    # the elevation passes against the nonlinear reference: at A = 5 mm the converged potential-flow
+    # solution itself is ~10 % (RMS) from the linear series, the target's size
+    passed = ref["agrees_with_table"] and e["nonlinear"]["rms_pass"] and e["phase_pass"]
     amps = [float(a) for a in args.amplitudes.split(",") if a.strip()]
     if amps:
         result["amplitude_scan"] = scan = amplitude_scan(args.spacing, amps, args.reuse, args.extra, args.tag)
         for r in scan:
             sp = r["symmetric_spectrum"]
             log.info("A = %g mm: antisymmetric part %.1f %%, symmetric part %.3f mm RMS (%.0f %% of it near "
-                     "omega_2 = %.2f rad/s, peak %.2f), centre of gravity %.1f %%; mode 1 %+.2f %%, zeta %.4f",
+                     "omega_2 = %.2f rad/s, peak %.2f), centre of gravity %.1f %%; mode 1 %+.2f %%, zeta %.4f; "
+                     "left probe against the HOS %.1f %% (symmetric part %.3f mm, the HOS's %.3f mm)",
                      1000 * r["amplitude_m"], 100 * r["antisymmetric_rms_diff_rel"], r["symmetric_rms_mm"],
                      100 * sp["band_energy_share"], sp["omega_2_rad_s"], sp["peak_rad_s"], 100 * r["cog_rms_diff_rel"],
-                     100 * (r["cog_free_mode_fit"]["mode_1_frequency_ratio"] - 1), r["cog_free_mode_fit"]["zeta"])
+                     100 * (r["cog_free_mode_fit"]["mode_1_frequency_ratio"] - 1), r["cog_free_mode_fit"]["zeta"],
+                     100 * r["nonlinear"]["rms_diff_rel"], r["nonlinear"]["symmetric_rms_mm"],
+                     r["nonlinear"]["reference_symmetric_rms_mm"])
     fo = None
     if not args.skip_force:
         fo = force_part(args.spacing, args.reuse, args.extra, args.tag)
