@@ -294,7 +294,7 @@ def figure(el: dict, fo: dict, path: Path) -> None:
                label=f"nonlinear potential flow (HOS): warp_isph differs by {100 * e['nonlinear']['rms_diff_rel']:.1f} %")
     ax[0].plot(s["t"], 1000 * s["sph"], "r-", lw=1.0, label=f"warp_isph, dx = {1000 * e['spacing_m']:g} mm")
     ax[0].set(xlabel="t [s]", ylabel="eta [mm]",
-              title=f"sigma/omega_1 = {RATIO_1}: elevation 5 % of L from the left wall; RMS diff from nonlinear "
+              title=f"sigma/omega_1 = {RATIO_1}: elevation 5 % of L from the left wall\nRMS diff from nonlinear "
                     f"potential flow {100 * e['nonlinear']['rms_diff_rel']:.1f} % (target < {100 * RMS_TARGET:g} %), "
                     f"from the linear series {100 * e['rms_diff_rel']:.1f} %; lag {1000 * e['xcorr_lag_s']:.0f} ms")
     ax[0].legend(fontsize=8, loc="upper left")
