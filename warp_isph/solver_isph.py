@@ -297,7 +297,7 @@ class SolverISPH:
                       inputs=[self.ratio, pr, sf.second],
                       outputs=[self.dirichlet], device=dev)
         wp.launch(KS.surface_pressure, dim=n,
-                  inputs=[star, self.dirichlet, pr, m.spacing,
+                  inputs=[star, self.dirichlet, pr, self.pair_f, m.spacing,
                           self._r_top, self._r_second, control.frame, self.liquid],
                   outputs=[self.p_dir], device=dev)
 
@@ -354,7 +354,7 @@ class SolverISPH:
         # one launch: the pair loops are the wall rows', a small share of the particles
         wp.launch(wall_loads, dim=self.n, device=self.device,
                   inputs=[0, state_in.fields(), self._star, state_out.particle_p, state_out.particle_x, self.pairs,
-                          m.viscosity, self.ref, self.grad_corr],
+                          self.pair_f, m.viscosity, self.ref, self.grad_corr],
                   outputs=[self.load_rows])
         self.load_reduce(self.load_rows, self.n)
 

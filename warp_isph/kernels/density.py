@@ -24,7 +24,8 @@ def density(offset: int, star: Fields, pr: Pairs, contact_q: float, rho: wp.arra
     values at a free surface, small for a splash against a wall. And the kernel
     gradient factor F = (dW/dr) / r of every listed pair into ``pair_f`` (same shape
     as the list; 0 beyond the support): the step's later passes at the same
-    positions (:func:`div_position`, the PPE rows, the correction) read it instead
+    positions (:func:`div_position`, the surface pressure, the PPE rows, the correction,
+    the wall loads) read it instead
     of evaluating the kernel again (the very same float)."""
     i = wp.tid() + offset
     sph = pr.sph

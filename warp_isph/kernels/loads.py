@@ -15,7 +15,7 @@ import warp as wp
 
 from .types import Fields, Pairs
 from .predict import corrected_pair_gradient
-from .sph import kernel_grad, viscous_coefficient
+from .sph import viscous_coefficient
 
 LOAD_ROW_WIDTH = 16
 
@@ -29,12 +29,13 @@ def put3(out: wp.array2d(dtype=wp.float64), i: int, c: int, a: wp.vec3):
 
 @wp.kernel
 def wall_loads(offset: int, s: Fields, star: Fields, p: wp.array(dtype=float), x_new: wp.array(dtype=wp.vec3),
-               pr: Pairs, nu: float, ref: wp.vec3, grad_corr: wp.array(dtype=wp.mat33),
+               pr: Pairs, pair_f: wp.array2d(dtype=float), nu: float, ref: wp.vec3, grad_corr: wp.array(dtype=wp.mat33),
                out: wp.array2d(dtype=wp.float64)):
     """The load rows (module docstring): ``s`` the start-of-step fields, ``star`` the predicted
     ones (x*, rho*), ``p`` the step's pressure, ``x_new`` the new positions, ``ref`` the moments'
-    reference point [m], ``grad_corr`` the correction's gradient corrections (the pressure pair
-    as :func:`warp_isph.kernels.predict.correct` applies it)."""
+    reference point [m], ``grad_corr`` the correction's gradient corrections and ``pair_f`` the
+    density pass's kernel gradient factors (the pressure pair as
+    :func:`warp_isph.kernels.predict.correct` applies it, the very same floats)."""
     i = wp.tid() + offset
     sph = pr.sph
     zero = wp.vec3(0.0, 0.0, 0.0)
@@ -55,12 +56,13 @@ def wall_loads(offset: int, s: Fields, star: Fields, p: wp.array(dtype=float), x
     k = int(0)
     while k < kn:
         j = pr.index[i, k]
+        f = pair_f[i, k]
         k += 1
         if j < pr.n_fluid:
             # pressure pair at the predicted positions (walls do not move)
             rho_j = star.rho[j]
             rij = xi - star.x[j]
-            gw = corrected_pair_gradient(l_i, grad_corr[j], kernel_grad(rij, sph.inv_h, sph.alpha, sph.kind))
+            gw = corrected_pair_gradient(l_i, grad_corr[j], rij * f)
             fp -= sph.mass * sph.mass * (pi_term + p[j] / (rho_j * rho_j)) * gw
             if nu > 0.0:
                 # viscous pair at the start-of-step positions, wall velocity 0

@@ -3,7 +3,6 @@
 
 import warp as wp
 
-from .sph import kernel_grad
 from .types import Fields, FrameMotion, Pairs, ROW_NEAR_SURFACE, ROW_OUT, ROW_SURFACE, ROW_UNKNOWN, body_force
 
 
@@ -76,7 +75,8 @@ def classify_near_surface(ratio: wp.array(dtype=float), pr: Pairs, threshold: fl
 
 
 @wp.kernel
-def surface_pressure(star: Fields, dirichlet: wp.array(dtype=wp.int32), pr: Pairs, spacing: float, r_top: float,
+def surface_pressure(star: Fields, dirichlet: wp.array(dtype=wp.int32), pr: Pairs, pair_f: wp.array2d(dtype=float),
+                     spacing: float, r_top: float,
                      r_second: float, frame: wp.array(dtype=FrameMotion), liquid: wp.array(dtype=float),
                      p_dir: wp.array(dtype=float)):
     """Dirichlet value of a free-surface particle: p = 0 on the surface itself.
@@ -86,7 +86,8 @@ def surface_pressure(star: Fields, dirichlet: wp.array(dtype=wp.int32), pr: Pair
     particle gets the pressure of its depth d below that surface,
         p_i = rho_ref * d * max(0, -f . n),
     f the body force (gravity and frame inertia), n = -c/|c| the outward
-    normal, c = sum_j V_j grad_i W_ij. The depth comes from the kernel
+    normal, c = sum_j V_j grad_i W_ij (grad_i W_ij = F r_ij, F from the density pass,
+    ``pair_f``). The depth comes from the kernel
     deficiency, interpolated between its values on a flat lattice surface:
     r_top at d = spacing/2, r_second at d = 3 spacing/2. The deficiency is
     that of the liquid alone within the part of the support the walls leave
@@ -108,8 +109,8 @@ def surface_pressure(star: Fields, dirichlet: wp.array(dtype=wp.int32), pr: Pair
     k = int(0)
     while k < kn:
         j = pr.index[i, k]
+        c += (xi - star.x[j]) * pair_f[i, k]
         k += 1
-        c += kernel_grad(xi - star.x[j], sph.inv_h, sph.alpha, sph.kind)
     c = c * (sph.mass / sph.rho_ref)
     lc = wp.length(c)
     val = float(0.0)
