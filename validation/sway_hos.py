@@ -47,14 +47,20 @@ class HOSTank:
         self.length, self.depth, self.n, self.order, self.g = length, depth, n, order, g
         self.x = (np.arange(n) + 0.5) * length / n
         k = np.arange(n) * math.pi / length
+        self.k = k
         c = np.cos(np.outer(self.x, k))                       # grid <- coefficients
         w = np.full(n, 2.0 / n)
         w[0] = 1.0 / n
-        cinv = w[:, None] * c.T                               # coefficients <- grid (exact for n modes)
+        self.cinv = cinv = w[:, None] * c.T                   # coefficients <- grid (exact for n modes)
         self.ddx = (-np.sin(np.outer(self.x, k)) * k[None, :]) @ cinv
         th = np.tanh(k * depth)
         self.dz = [None] + [c @ ((k**l * (th if l % 2 else 1.0))[:, None] * cinv) for l in range(1, order + 1)]
         self.filter = c @ (np.exp(-36.0 * (np.arange(n) / n) ** 36)[:, None] * cinv)
+
+    def sampler(self, points: np.ndarray) -> np.ndarray:
+        """The matrix that evaluates the cosine series of grid values at ``points`` [m from the left
+        wall] (spectral, not linear between the points)."""
+        return np.cos(np.outer(points, self.k)) @ self.cinv
 
     def vertical_velocity(self, eta: np.ndarray, phis: np.ndarray) -> np.ndarray:
         """W = phi_z at the surface from the HOS expansion of order ``self.order``."""
@@ -85,11 +91,7 @@ def hos_response(motion, t_end: float, probes_from_wall, *, order: int = ORDER, 
     t_half = np.arange(2 * steps + 1) * 0.5 * dt
     acc = scale * np.array([motion.sample(float(t)).acc[1] for t in t_half])
     probes = np.atleast_1d(np.asarray(probes_from_wall, dtype=float))
-    # interpolation of the cosine series at the probes (spectral, not linear between points)
-    k = np.arange(n) * math.pi / L
-    w = np.full(n, 2.0 / n)
-    w[0] = 1.0 / n
-    at = np.cos(np.outer(probes, k)) @ (w[:, None] * np.cos(np.outer(tank.x, k)).T)
+    at = tank.sampler(probes)
     eta, phis = np.zeros(n), np.zeros(n)
     out = np.zeros((steps + 1, len(probes)))
     for s in range(steps):
@@ -107,13 +109,14 @@ def hos_response(motion, t_end: float, probes_from_wall, *, order: int = ORDER, 
 
 
 def against_record(motion, t_end: float, t: np.ndarray, left: np.ndarray, right: np.ndarray,
-                   probe_from_wall: float, series: np.ndarray) -> dict:
+                   probe_from_wall: float, series: np.ndarray, checks: bool = False) -> dict:
     """A record of the two wall probes (``left`` at ``probe_from_wall`` from the left wall,
     ``right`` as far from the right wall; still-water offsets removed) against the HOS reference
     of the same motion, and the reference against the linear ``series`` at the left probe: the
     raw left probe's RMS difference relative to the reference's RMS (whole record and halves),
     the antisymmetric parts (left - right) / 2 and the symmetric parts (left + right) / 2.
-    Returns (summary dict, the reference's left and right elevations on ``t``)."""
+    With ``checks``, the reference's own checks at the left probe too (:func:`self_check`, under
+    ``reference_checks``). Returns (summary dict, the reference's left and right elevations on ``t``)."""
     th, eh = hos_response(motion, t_end, [probe_from_wall, L - probe_from_wall])
     hl, hr = np.interp(t, th, eh[:, 0]), np.interp(t, th, eh[:, 1])
     ok = np.isfinite(left) & np.isfinite(right) & (t > 0.0)
@@ -130,11 +133,14 @@ def against_record(motion, t_end: float, t: np.ndarray, left: np.ndarray, right:
            "symmetric_rms_diff_mm": 1000 * rms(sym_s - sym_h),
            "reference_vs_series_rms_rel": rms(hl - series) / rms(series),
            "reference_antisymmetric_vs_series_rms_rel": rms(anti_h - series) / rms(series)}
+    if checks:
+        res["reference_checks"] = self_check(motion, t_end, probe_from_wall, reference=eh[:, 0])
     return res, hl, hr
 
 
-def self_check(motion, t_end: float, probe: float) -> dict:
-    """The linear limit against the modal response, and the resolution checks at full amplitude."""
+def self_check(motion, t_end: float, probe: float, reference: np.ndarray | None = None) -> dict:
+    """The linear limit against the modal response, and the resolution checks at full amplitude
+    (``reference``: the default resolution's elevation at ``probe``, each step, if already run)."""
     from sway_theory import linear_response
 
     rms = lambda v: float(np.sqrt(np.mean(v ** 2)))  # noqa: E731
@@ -142,7 +148,7 @@ def self_check(motion, t_end: float, probe: float) -> dict:
     t_lin, eta_lin, _ = linear_response(motion, t_end, probe)
     lin = np.interp(t, t_lin, eta_lin)
     res = {"linear_limit_rms_rel": rms(small[:, 0] - lin) / rms(lin)}
-    _, ref = hos_response(motion, t_end, [probe])
+    ref = hos_response(motion, t_end, [probe])[1] if reference is None else np.asarray(reference)[:, None]
     for name, kw in (("order_2", {"order": 2}), ("points_256", {"n": 256}), ("dt_0.5ms", {"dt": 0.5e-3})):
         tt, other = hos_response(motion, t_end, [probe], **kw)
         res[f"{name}_vs_reference_rms_rel"] = rms(np.interp(t, tt, other[:, 0]) - ref[:, 0]) / rms(ref[:, 0])

@@ -65,7 +65,7 @@ import common  # noqa: E402
 
 from sway_theory import (AMP, L, M_LIQUID, OMEGA_1, OMEGA_2, SIGMA_MODES, fit_damping, fit_free_mode,  # noqa: E402
                          linear_response, series_cog, series_eta, spectral_peak, steady_force_ratio)
-from sway_hos import against_record, self_check  # noqa: E402
+from sway_hos import against_record  # noqa: E402
 from warp_isph.analysis import fit_forced_harmonic  # noqa: E402
 from warp_isph.figures import save_figure, subplots  # noqa: E402
 
@@ -166,10 +166,9 @@ def elevation_part(spacing: float, reuse: bool, extra: list[str] = (), tag: str 
         res[name] = float(np.sqrt(np.mean((eta_sph[s] - eta_series[s]) ** 2)) / np.sqrt(np.mean(eta_series[s] ** 2)))
     res.update(linear_parts(out, pr, 0.5 * (offset + float(offsets["right"])), sigma, x_probe, AMP))
     nonlin, eta_hos, _ = against_record(motion, T_END_1, t, eta_sph, pr["right"] - float(offsets["right"]),
-                                        x_probe, eta_series)
+                                        x_probe, eta_series, checks=True)
     nonlin["rms_diff_rel_target"] = RMS_TARGET
     nonlin["rms_pass"] = bool(nonlin["rms_diff_rel"] < RMS_TARGET)
-    nonlin["reference_checks"] = self_check(motion, T_END_1, x_probe)
     res["nonlinear"] = nonlin
     anti = 0.5 * (pr["left"] - pr["right"])
     for name, sel in (("first_half", t <= 0.5 * T_END_1), ("second_half", t > 0.5 * T_END_1)):
