@@ -11,6 +11,7 @@ explains each choice with what it was measured to do.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 from .errors import CaseError
@@ -52,6 +53,9 @@ def range_problem(value, positive: bool = False, low=None, high=None, below=None
 # weight of the newest step in the running mean of the step that the PPE's density
 # term divides by (an exponential mean over about 1 / 0.2 = 5 steps)
 RELAXATION_STEP_WEIGHT = 0.2
+# the floor of the density term's time scale [sqrt(h / |g|)]: half the liquid's stable step
+# at rest (FORCE_DT_FACTOR); relaxation_floor, density_term_step
+RELAXATION_FLOOR_FACTOR = 0.05
 # the PPE's density term reaches its full weight after this many steps (density_weight)
 DENSITY_RAMP_STEPS = 20
 # time-step limits besides the Courant number: viscous, eq. (26): dt <= 0.1 l0^2 / nu;
@@ -172,6 +176,29 @@ def relaxation_step(previous: float, dt: float) -> float:
     if previous <= 0.0:
         return float(dt)
     return previous + RELAXATION_STEP_WEIGHT * (float(dt) - previous)
+
+
+def relaxation_floor(sch: Scheme, h: float, gravity: float) -> float:
+    """The floor tau [s] of the density term's time scale (:func:`density_term_step`): half the
+    stable step of the liquid at rest, RELAXATION_FLOOR_FACTOR sqrt(h / |g|) (0 for the seed's
+    density source and without gravity)."""
+    if sch.ppe_source == "density" or gravity <= 0.0:
+        return 0.0
+    return RELAXATION_FLOOR_FACTOR * math.sqrt(h / gravity)
+
+
+def density_term_step(mean: float, floor: float) -> float:
+    """The step [s] the PPE's density term divides by (its pressure is w drho / (rho dt_rho^2)):
+    ``mean`` if it is at least ``floor``, else sqrt(mean floor); ``mean`` the running mean of :func:`relaxation_step`.
+
+    At or above the floor that is the mean itself. Below it (a fast flow, whose Courant step
+    is short) a step removes the fraction w mean / floor of the density error instead of w:
+    the error relaxes at the fixed rate w / floor [1/s], and its pressure grows like
+    1 / (mean floor) rather than 1 / mean^2. With dt = C l0 / v the density term's pressure
+    is otherwise about rho v^2 (drho / rho) / C^2: at an impact on a wall (SPHERIC-10, v about
+    3 m/s, drho / rho 5-10 % where particles crowd the wall, C = 0.1) 40-150 kPa in single
+    steps against the impact's 4-6 kPa, growing with the resolution (docs/METHOD_NOTES.md)."""
+    return mean if mean >= floor else math.sqrt(mean * floor)
 
 
 @dataclass(kw_only=True)

@@ -23,7 +23,8 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
-from .config import NEIGHBOUR_SKIN, SolverConfig, density_weight, preconditioner_for, relaxation_step, scheme
+from .config import (NEIGHBOUR_SKIN, SolverConfig, density_term_step, density_weight, preconditioner_for,
+                     relaxation_floor, relaxation_step, scheme)
 from .errors import CaseError
 from .free_surface import surface_thresholds
 from .memory import check_fits
@@ -171,6 +172,7 @@ class SolverISPH:
             self._w_dx = float(kernel_values(model.kernel, [dx], h, model.dim)[0])
         self.steps = 0              # steps this solver has taken (a statistic; the state counts its own)
         self._dt_rho = 0.0          # this step's density-term time scale (from the state, _neighbours)
+        self._rho_floor = relaxation_floor(sch, h, abs(model.gravity))     # its floor [s]
         self._w_rho = 0.0           # and its weight (density_weight)
         self._dt = 0.0              # this step's dt
         # tank box for the wall-crossing safeguard: the wall surfaces, 0.1 spacing inside
@@ -304,7 +306,8 @@ class SolverISPH:
     def _assemble(self, state_in: State, state_out: State, control: Control) -> None:
         self.rows.launch(KS.assemble_ppe, self.n,
                   inputs=[self._star, self.pairs, self.pair_f, self.dirichlet, self.p_dir, state_in.particle_p,
-                          self.rho_rest, self.div_v, self._w_div, self._w_rho, self._dt_rho, self._rho_near,
+                          self.rho_rest, self.div_v, self._w_div, self._w_rho,
+                          density_term_step(self._dt_rho, self._rho_floor), self._rho_near,
                           self.dt, self._wall_neumann, control.frame],
                   outputs=[self.ppe, self.cg.b, self.cg.x])
 
