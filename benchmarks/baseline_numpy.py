@@ -45,7 +45,8 @@ import numpy as np
 from benchmarks.baseline_operators import Frame, Kernel
 from benchmarks.baseline_phases import BaselinePhases
 from benchmarks.cases import PHASES
-from warp_isph.config import NEIGHBOUR_SKIN, density_weight, relaxation_step, scheme
+from warp_isph.config import (NEIGHBOUR_SKIN, density_term_step, density_weight, relaxation_floor, relaxation_step,
+                              scheme)
 from warp_isph.free_surface import DIVERGENCE_SURFACE_THRESHOLD
 from warp_isph.timestep import stable_step
 
@@ -107,6 +108,7 @@ class BaselineISPH(BaselinePhases):
         self.scheme = sch
         self.steps = 0          # steps taken (the density term's weight ramps in, as SolverISPH)
         self.dt_rho = 0.0       # the density term's step, a running mean (as SolverISPH)
+        self.rho_floor = relaxation_floor(sch, model.h, abs(model.gravity))   # and its floor [s]
         self.rho_near = 0.0 if sch.one_sided_near_surface and src != "density" else 1.0
         self.tol = cfg.ppe_tolerance
         self.maxiter = cfg.ppe_max_iterations
@@ -173,7 +175,7 @@ class BaselineISPH(BaselinePhases):
         self.dt_rho = relaxation_step(self.dt_rho, dt)
         self.w_rho = density_weight(self.scheme, self.steps)
         self.steps += 1
-        ctx = {"state": state, "dt": float(dt), "dt_rho": self.dt_rho, "out": out}
+        ctx = {"state": state, "dt": float(dt), "dt_rho": density_term_step(self.dt_rho, self.rho_floor), "out": out}
         for name in PHASES:
             t0 = time.perf_counter()
             getattr(self, "_" + name)(ctx)

@@ -134,3 +134,27 @@ def test_bad_motion_input_raises():
     with pytest.raises(ValueError, match="proper rotation"):
         control.set_motion(rotation=np.diag([1.0, 1.0, -1.0]))
     control.set_motion(accel=(1.0, 0.0, 0.0))
+
+
+def _surge_load(cfl: float) -> float:
+    """The largest 10 ms mean of the horizontal load / weight while a 5 cm dam-break surge (5 mm
+    spacing) strikes the far wall of a 0.2 m tank and falls back (0.4 s)."""
+    sim = Simulation(Case.load("dam-break", ["numerics.spacing=0.005", "tank.size=[0.2, 0.1]", "fluid.fill_height=0.05",
+                                             "fluid.fill_length=0.05", f"numerics.cfl={cfl}", "output.probes=[]"]), "cpu")
+    weight = sim.model.liquid_mass * G
+    rec = []
+    sim.advance(0.4, on_step=lambda: rec.append((sim.time, sim.solver.loads().force[0] / weight)))
+    t, fx = np.array(rec).T
+    grid = np.arange(0.0, t[-1], 1e-3)
+    c = np.cumsum(np.interp(grid, t, fx))
+    return float(np.max(c[10:] - c[:-10]) / 10)
+
+
+def test_a_surge_strikes_the_wall_with_the_same_load_whatever_the_courant_number():
+    """The density term's time scale has a floor (half the resting liquid's stable step): below
+    it its pressure grows like 1 / (dt floor), not 1 / dt^2, so the wall load of an impact does not
+    follow the Courant number C (dt = C l0 / v_max). Measured: 0.277 / 0.266 x the weight at
+    C = 0.1 / 0.05 (4 %); with 1 / dt^2 (the density pressure about rho v^2 (drho/rho) / C^2)
+    0.404 / 1.208 (3x)."""
+    a, b = _surge_load(0.1), _surge_load(0.05)
+    assert 0.15 < a < 0.6 and abs(b / a - 1.0) < 0.15, (a, b)
