@@ -53,15 +53,15 @@ def range_problem(value, positive: bool = False, low=None, high=None, below=None
 # weight of the newest step in the running mean of the step that the PPE's density
 # term divides by (an exponential mean over about 1 / 0.2 = 5 steps)
 RELAXATION_STEP_WEIGHT = 0.2
-# the floor of the density term's time scale [sqrt(h / |g|)]: half the liquid's stable step
-# at rest (FORCE_DT_FACTOR); relaxation_floor, density_term_step
-RELAXATION_FLOOR_FACTOR = 0.05
 # the PPE's density term reaches its full weight after this many steps (density_weight)
 DENSITY_RAMP_STEPS = 20
 # time-step limits besides the Courant number: viscous, eq. (26): dt <= 0.1 l0^2 / nu;
 # body force: dt <= 0.1 sqrt(h / |f|max)
 VISCOUS_DT_FACTOR = 0.1
 FORCE_DT_FACTOR = 0.1
+# the floor of the density term's time scale [sqrt(h / |g|)]: half the liquid's stable step
+# at rest (FORCE_DT_FACTOR); relaxation_floor, density_term_step
+RELAXATION_FLOOR_FACTOR = 0.5 * FORCE_DT_FACTOR
 # extra neighbour-list radius beyond 2h [spacings]: one list built at the start of a
 # step also serves the predicted positions
 NEIGHBOUR_SKIN = 0.3
