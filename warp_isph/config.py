@@ -189,7 +189,8 @@ def relaxation_floor(sch: Scheme, h: float, gravity: float) -> float:
 
 def density_term_step(mean: float, floor: float) -> float:
     """The step [s] the PPE's density term divides by (its pressure is w drho / (rho dt_rho^2)):
-    ``mean`` if it is at least ``floor``, else sqrt(mean floor); ``mean`` the running mean of :func:`relaxation_step`.
+    ``mean`` if it is at least ``floor``, else sqrt(mean floor); ``mean`` is the running mean of
+    :func:`relaxation_step`, ``floor`` that of :func:`relaxation_floor`.
 
     At or above the floor that is the mean itself. Below it (a fast flow, whose Courant step
     is short) a step removes the fraction w mean / floor of the density error instead of w:

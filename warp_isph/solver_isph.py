@@ -6,7 +6,7 @@ One step (all on the model's device, nothing allocated, no host copy):
 2. predictor (3)-(5): gravity, frame inertia and viscosity (24);
 3. summation density rho* at r* and free-surface / dry-wall classification;
 4. PPE (10) with the Laplacian (19), assembled on the neighbour list;
-5. Jacobi-PCG warm-started from the last pressure;
+5. preconditioned CG (multigrid on the CPU, Jacobi on CUDA) warm-started from the last pressure;
 6. correction (6)-(8) with the symmetric gradient (17), kernel-gradient corrected where the surface
    does not cut the support;
 7. loads on the wall particles and the liquid centre of gravity.
@@ -172,8 +172,8 @@ class SolverISPH:
             self._w_dx = float(kernel_values(model.kernel, [dx], h, model.dim)[0])
         self.steps = 0              # steps this solver has taken (a statistic; the state counts its own)
         self._dt_rho = 0.0          # this step's density-term time scale (from the state, _neighbours)
-        self._rho_floor = relaxation_floor(sch, h, abs(model.gravity))     # its floor [s]
         self._w_rho = 0.0           # and its weight (density_weight)
+        self._rho_floor = relaxation_floor(sch, h, abs(model.gravity))     # the time scale's floor [s]
         self._dt = 0.0              # this step's dt
         # tank box for the wall-crossing safeguard: the wall surfaces, 0.1 spacing inside
         L3 = model.tank.lengths3()

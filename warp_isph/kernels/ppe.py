@@ -30,7 +30,9 @@ def assemble_ppe(offset: int, star: Fields, pr: Pairs, pair_f: wp.array2d(dtype=
     the seed's density-invariant source, eq. (10); dt_rho is dt itself for the
     seed's "density" source and a running mean of the recent steps for the
     "mixed" source's relaxation (its pressure then does not jump with the
-    step-to-step changes of the adaptive step; :func:`warp_isph.config.relaxation_step`);
+    step-to-step changes of the adaptive step; :func:`warp_isph.config.relaxation_step`), with
+    a floor tau for fast flows, below which it is sqrt(mean tau) (the error then relaxes at a fixed
+    rate per second; :func:`warp_isph.config.density_term_step`);
     rho_rest is the particle's density in the resting, completely filled tank (rho_ref for fluid; for a
     wall particle, that of its place in the wall lattice), so liquid pressing
     on a wall raises the wall particles' density and pressure, as in the seed.
