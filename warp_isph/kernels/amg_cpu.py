@@ -14,7 +14,9 @@ Rows without off-diagonal entries (Dirichlet and inactive rows, identity rows of
 the fine level, where the smoothing solves them exactly.
 
 One application z = M^-1 r is a V-cycle from z = 0: a forward Gauss-Seidel sweep, the residual
-restricted (summed over each group), the coarse level's correction (the coarsest: ``COARSE_SWEEPS``
+restricted (summed over each group; on the finest level, whose rows hold their j < i entries
+first, the sweep from zero reads those alone and leaves the residual -sum_{j>i} a_ij z_j, so
+the two read each entry once instead of twice), the coarse level's correction (the coarsest: ``COARSE_SWEEPS``
 symmetric Gauss-Seidel sweeps), prolonged (``OVER_CORRECTION`` times it added to each member) and a
 backward sweep. The forward-before, backward-after sweeps make M symmetric, as CG needs.
 
@@ -83,15 +85,36 @@ auto take_i = [&](long long k) -> long long { long long o = ti; ti += k; if (ti 
 auto take_r = [&](long long k) -> long long { long long o = tr; tr += k; if (tr > cap_r) amg_ok = false; return o; };
 // the matrix of level l: (ptr, col, val, diag); level 0 is the packed fine matrix (float values)
 auto diag_of = [&](int l) -> const double* { return l == 0 ? D : AR + LD[l]; };
-// t less row i's off-diagonal products with Xv, in the row's order
+// t less the products of level l's entries [k, e) with Xv, in four partial sums: a Gauss-Seidel
+// sweep is a chain (a row waits for the rows just before it), and a single sum's chain of
+// additions would be its critical path
+auto minus_range = [&](int l, int k, const int e, double t, const double* Xv) -> double {
+    const int* Cc = l == 0 ? CC : AI + LC[l];
+    double t1 = 0.0, t2 = 0.0, t3 = 0.0;
+    if (l == 0) {
+        for (; k + 3 < e; k += 4) {
+            t -= CV[k] * Xv[Cc[k]]; t1 -= CV[k + 1] * Xv[Cc[k + 1]];
+            t2 -= CV[k + 2] * Xv[Cc[k + 2]]; t3 -= CV[k + 3] * Xv[Cc[k + 3]];
+        }
+        for (; k < e; ++k) t -= CV[k] * Xv[Cc[k]];
+    } else {
+        const double* Vv = AR + LV[l];
+        for (; k + 3 < e; k += 4) {
+            t -= Vv[k] * Xv[Cc[k]]; t1 -= Vv[k + 1] * Xv[Cc[k + 1]];
+            t2 -= Vv[k + 2] * Xv[Cc[k + 2]]; t3 -= Vv[k + 3] * Xv[Cc[k + 3]];
+        }
+        for (; k < e; ++k) t -= Vv[k] * Xv[Cc[k]];
+    }
+    return (t + t1) + (t2 + t3);
+};
+// t less row i's off-diagonal products with Xv
 auto minus_offdiag = [&](int l, int i, double t, const double* Xv) -> double {
     const int* Pp = l == 0 ? RP : AI + LP[l];
-    const int* Cc = l == 0 ? CC : AI + LC[l];
-    if (l == 0) { for (int k = Pp[i]; k < Pp[i + 1]; ++k) t -= CV[k] * Xv[Cc[k]]; }
-    else { const double* Vv = AR + LV[l]; for (int k = Pp[i]; k < Pp[i + 1]; ++k) t -= Vv[k] * Xv[Cc[k]]; }
-    return t;
+    return minus_range(l, Pp[i], Pp[i + 1], t, Xv);
 };
-auto gs = [&](int l, bool forward) {
+// a Gauss-Seidel sweep of level l; ``from_zero`` (level 0 only): Xv is 0 before it, so a forward
+// sweep reads only the rows' j < i entries (packed first, cg_cpu.py)
+auto gs = [&](int l, bool forward, bool from_zero) {
     const int nl = LN[l];
     const double* Dg = diag_of(l);
     const double* Bv = AR + LB[l];
@@ -99,7 +122,7 @@ auto gs = [&](int l, bool forward) {
     for (int s = 0; s < nl; ++s) {
         const int i = forward ? s : nl - 1 - s;
         if (Dg[i] <= 0.0) continue;
-        Xv[i] = minus_offdiag(l, i, Bv[i], Xv) / Dg[i];
+        Xv[i] = (from_zero ? minus_range(0, RP[i], MID[i], Bv[i], Xv) : minus_offdiag(l, i, Bv[i], Xv)) / Dg[i];
     }
 };
 // setup: level 0's groups from the positions, then the coarse levels
@@ -217,20 +240,22 @@ auto amg_apply = [&]() {
         double* Xv = AR + LX[l]; const double* Bv = AR + LB[l];
         double* Bc = AR + LB[l + 1]; double* Xc = AR + LX[l + 1];
         for (int g = 0; g < nc; ++g) { Bc[g] = 0.0; Xc[g] = 0.0; }
-        gs(l, true);
+        gs(l, true, l == 0);
         const double* Dg = diag_of(l);
         const int* ag = AI + LA[l];
-        for (int i = 0; i < nl; ++i)
+        // level 0 swept from zero: the residual of a row is minus its j > i products
+        if (l == 0) { for (int i = 0; i < nl; ++i) if (ag[i] >= 0) Bc[ag[i]] += minus_range(0, MID[i], RP[i + 1], 0.0, Xv); }
+        else for (int i = 0; i < nl; ++i)
             if (ag[i] >= 0) Bc[ag[i]] += minus_offdiag(l, i, Bv[i] - Dg[i] * Xv[i], Xv);
     }
-    for (int s = 0; s < %(COARSE_SWEEPS)d; ++s) { gs(nlev - 1, true); gs(nlev - 1, false); }
+    for (int s = 0; s < %(COARSE_SWEEPS)d; ++s) { gs(nlev - 1, true, false); gs(nlev - 1, false, false); }
     const double alpha_c = (double)amg.correction;
     for (int l = nlev - 2; l >= 0; --l) {
         const int nl = LN[l];
         double* Xv = AR + LX[l]; const double* Xc = AR + LX[l + 1];
         const int* ag = AI + LA[l];
         for (int i = 0; i < nl; ++i) if (ag[i] >= 0) Xv[i] += alpha_c * Xc[ag[i]];
-        gs(l, false);
+        gs(l, false, false);
     }
     for (int i = 0; i < nn; ++i) Z[i] = AR[LX[0] + i];
 };

@@ -36,7 +36,8 @@ so both preconditioners stop by the same rule; the iterates are those of the tex
 SGS-preconditioned CG in exact arithmetic.
 
 With the multigrid (``precond`` 2, :mod:`warp_isph.kernels.amg_cpu`) the rows are packed as for
-Jacobi and the preconditioning step z = M^-1 r is one V-cycle instead of z = D^-1 r.
+SGS (its first sweep reads the j < i entries alone) and the preconditioning step z = M^-1 r is
+one V-cycle instead of z = D^-1 r.
 """
 
 import warp as wp
@@ -70,7 +71,7 @@ double* SV = v.sv.data;
 double* DI = v.di.data;
 const bool sgs = precond == 1;
 
-// r0 = b - A x0, packing the rows (SGS: the j < i entries first, then j > i)
+// r0 = b - A x0, packing the rows (SGS and the multigrid: the j < i entries first, then the j > i ones)
 double rr = 0.0, bb = 0.0;
 int e0 = 0;
 for (int i = 0; i < nn; ++i) {
@@ -79,7 +80,19 @@ for (int i = 0; i < nn; ++i) {
     double s = D[i] * X[i];
     const int m = cnt[i];
     RP[i] = e0;
-    if (sgs) {
+    if (precond == 2) {
+        // one pass: the j < i entries forward from the row's start, the j > i ones backward from its end
+        int lo = e0, hi = e0 + m;
+        for (int k = 0; k < m; ++k) {
+            const double v = oi[k];
+            const int j = ci[k];
+            s += v * X[j];
+            if (j < i) { CV[lo] = v; CC[lo] = j; ++lo; }
+            else { --hi; CV[hi] = v; CC[hi] = j; }
+        }
+        MID[i] = lo;
+        e0 += m;
+    } else if (sgs) {
         for (int k = 0; k < m; ++k) if (ci[k] < i) { CV[e0] = oi[k]; CC[e0] = ci[k]; ++e0; }
         MID[i] = e0;
         for (int k = 0; k < m; ++k) if (ci[k] > i) { CV[e0] = oi[k]; CC[e0] = ci[k]; ++e0; }
