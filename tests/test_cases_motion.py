@@ -106,8 +106,8 @@ def test_sway_case_short_run_earth_columns(tmp_path):
     case = Case.load("sway-sloshing", ["numerics.spacing=0.015", "numerics.end_time=0.2", "output.report=false"])
     summary = run_case(case, tmp_path, progress=False)
     assert summary["status"] == "completed"
-    # the solve the CPU ran by default: the multigrid, to the relative residual alone
-    assert (summary["ppe_preconditioner"], summary["ppe_density_tolerance"]) == ("multigrid", 0.0)
+    # the solve the CPU ran by default: the multigrid, to the density error 1e-6
+    assert (summary["ppe_preconditioner"], summary["ppe_density_tolerance"]) == ("multigrid", 1e-6)
     loads = read_csv(tmp_path / "loads.csv")
     assert len(loads["time"]) == 21
     for a, b in zip(TANK, EARTH):

@@ -65,21 +65,20 @@ def test_multigrid_falls_back_to_jacobi_when_its_levels_do_not_fit():
     assert solver.stats()["multigrid_fallbacks"] == solver.stats()["solves"] == 0
 
 
-def test_default_solve_is_the_multigrid_to_the_relative_residual_on_the_cpu():
-    """SolverConfig() runs the multigrid on the CPU, stopped by the relative residual alone (the
-    density stop 1e-5 left a local error with it: SPHERIC-10's first impact 0.17 s late), and the
-    Jacobi CG at the density stop 1e-5 on CUDA; an explicit tolerance is kept for any
-    preconditioner."""
+def test_default_solve_is_the_multigrid_at_its_tighter_density_stop_on_the_cpu():
+    """SolverConfig() runs the multigrid on the CPU, stopped at the density error 1e-6 (1e-5 left
+    a local error with it: SPHERIC-10's first impact 0.17 s late), and the Jacobi CG at the
+    density stop 1e-5 on CUDA; an explicit tolerance is kept for any preconditioner."""
     from warp_isph.config import preconditioner_for
 
     cfg = SolverConfig()
     assert (preconditioner_for(cfg.ppe_preconditioner, True), preconditioner_for(cfg.ppe_preconditioner, False)) \
         == ("multigrid", "jacobi")
-    assert cfg.density_stop("multigrid") == 0.0 and cfg.density_stop("jacobi") == 1e-5
-    assert SolverConfig(ppe_density_tolerance=1e-6).density_stop("multigrid") == 1e-6
+    assert cfg.density_stop("multigrid") == 1e-6 and cfg.density_stop("jacobi") == 1e-5
+    assert SolverConfig(ppe_density_tolerance=0.0).density_stop("multigrid") == 0.0
     model = ModelBuilder(Tank(size=(0.1, 0.065)), spacing=0.005).fill(0.05).finalize("cpu")
     solver = SolverISPH(model, SolverConfig(threads=1))
-    assert solver.cg.preconditioner == "multigrid" and solver.cg.sc.numpy()[7] == 0.0
+    assert solver.cg.preconditioner == "multigrid" and solver.cg.sc.numpy()[7] == 1e-6
 
 
 def test_over_corrected_cycle_solves_the_same_system_in_fewer_iterations():

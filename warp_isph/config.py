@@ -17,9 +17,10 @@ from dataclasses import dataclass
 from .errors import CaseError
 
 # the preconditioners and the density stop of ``ppe_density_tolerance = None`` with each [-]: the
-# Jacobi and SGS CGs stop at a density error of 1e-5; the multigrid solves to the relative residual
-# alone (docs/PERFORMANCE.md: at 1e-5 one V-cycle meets the stop and leaves a local error)
-DENSITY_TOLERANCE = {"jacobi": 1.0e-5, "sgs": 1.0e-5, "multigrid": 0.0}
+# Jacobi and SGS CGs stop at a density error of 1e-5, the multigrid at 1e-6 (docs/PERFORMANCE.md: at
+# 1e-5 one V-cycle meets the stop and leaves a local error; at 1e-6 it takes 1.5-2 iterations a step
+# against 5-7 to the relative residual alone, with quieter loads)
+DENSITY_TOLERANCE = {"jacobi": 1.0e-5, "sgs": 1.0e-5, "multigrid": 1.0e-6}
 # the ppe_preconditioner choices: "auto" (preconditioner_for) or one of them
 PRECONDITIONERS = ("auto", *DENSITY_TOLERANCE)
 
@@ -217,7 +218,7 @@ class SolverConfig:
             1e-5 with Jacobi and SGS (on the seed case it cuts the Jacobi CG's
             iterations about fourfold with the period and decay unchanged; the
             relative 1e-6 alone corresponds to ~1e-8, below float32's density
-            resolution), 0 with the multigrid.
+            resolution), 1e-6 with the multigrid.
         ppe_max_iterations: CG iteration limit; reaching it counts as a failure.
         ppe_preconditioner: ``"auto"`` (default): the multigrid on the CPU,
             Jacobi on CUDA (:func:`preconditioner_for`); ``"jacobi"`` (every
