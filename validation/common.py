@@ -50,6 +50,23 @@ def code_state() -> dict:
 START_STATE = code_state()
 
 
+def runs_of_this_code(name: str) -> Path:
+    """runs/validation/<name>/ for runs that a script resumes or reuses point by point (sweeps, the
+    reduced-order tank's identification): emptied first when the code that made its runs
+    (its validation_code.json) is not :data:`START_STATE`, so a result never mixes runs of two
+    commits; a folder of this code's runs is kept (an interrupted script resumes)."""
+    import shutil
+
+    out = RUNS / name
+    code = out / "validation_code.json"
+    if out.exists() and (not code.is_file() or json.loads(code.read_text()) != START_STATE):
+        log.info("%s: runs of other code, removed", out)
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    code.write_text(json.dumps(START_STATE, indent=1))
+    return out
+
+
 def quiet_warp():
     """Warp initialised with its own messages at warnings and worse (no banner)."""
     import warp as wp

@@ -52,7 +52,7 @@ SPRING_T_END, SPRING_STEP, SPRING_X0 = 15.0, 0.001, 0.0015
 def identification(workers: int) -> tuple[dict, Path]:
     from warp_isph.rom_identify import identify
 
-    out = common.RUNS / "rom_sway"
+    out = common.runs_of_this_code("rom_sway")
     data = identify("sway-sloshing", out, workers=workers, progress=False)
     shutil.copyfile(out / "rom.png", common.result_path("rom", ".png"))
     return data, out

@@ -13,8 +13,8 @@
     python validation/sweeps.py [--workers 2]
 
 Writes validation/results/sway_rao.json + sway_rao.png and seed_convergence.json +
-seed_convergence.png; the sweeps go to runs/validation/sweeps/ (rerunning reuses their
-completed points).
+seed_convergence.png; the sweeps go to runs/validation/sweeps/ (rerunning the same commit reuses
+their completed points; runs of other code are removed first).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def sway_rao(workers: int) -> dict:
     t1 = linear_period(L, DEPTH, G)
     periods = [round(t1 / r, 7) for r in RATIOS]
     ends = [round(RUN_PERIODS * T, 2) for T in periods]
-    out = common.RUNS / "sweeps" / "sway_rao"
+    out = common.runs_of_this_code("sweeps") / "sway_rao"
     rows = run_sweep("sway-sloshing", [("motion.period", periods), ("numerics.end_time", ends)], out,
                      overrides=[f"motion.ramp_periods={RAMP_PERIODS}", "output.report=false"], zipped=True,
                      workers=workers, progress=False)
@@ -73,7 +73,7 @@ def seed_convergence(workers: int) -> dict:
     from warp_isph.sweep import run_sweep
     from warp_isph.sweep_results import observed_orders
 
-    out = common.RUNS / "sweeps" / "seed_convergence"
+    out = common.runs_of_this_code("sweeps") / "seed_convergence"
     rows = run_sweep("cosine-sloshing", [("numerics.spacing", list(SPACINGS))], out,
                      overrides=["output.report=false"], workers=workers, progress=False)
     orders = observed_orders(rows, ["numerics.spacing"], ["period_error_vs_third_order", "loss_per_period"])
