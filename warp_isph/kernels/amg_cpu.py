@@ -90,22 +90,17 @@ auto diag_of = [&](int l) -> const double* { return l == 0 ? D : AR + LD[l]; };
 // additions would be its critical path
 auto minus_range = [&](int l, int k, const int e, double t, const double* Xv) -> double {
     const int* Cc = l == 0 ? CC : AI + LC[l];
-    double t1 = 0.0, t2 = 0.0, t3 = 0.0;
-    if (l == 0) {
-        for (; k + 3 < e; k += 4) {
-            t -= CV[k] * Xv[Cc[k]]; t1 -= CV[k + 1] * Xv[Cc[k + 1]];
-            t2 -= CV[k + 2] * Xv[Cc[k + 2]]; t3 -= CV[k + 3] * Xv[Cc[k + 3]];
-        }
-        for (; k < e; ++k) t -= CV[k] * Xv[Cc[k]];
-    } else {
-        const double* Vv = AR + LV[l];
+    // level 0's values are the packed float ones, the coarse levels' float64
+    auto sum = [&](const auto* Vv) -> double {
+        double t1 = 0.0, t2 = 0.0, t3 = 0.0;
         for (; k + 3 < e; k += 4) {
             t -= Vv[k] * Xv[Cc[k]]; t1 -= Vv[k + 1] * Xv[Cc[k + 1]];
             t2 -= Vv[k + 2] * Xv[Cc[k + 2]]; t3 -= Vv[k + 3] * Xv[Cc[k + 3]];
         }
         for (; k < e; ++k) t -= Vv[k] * Xv[Cc[k]];
-    }
-    return (t + t1) + (t2 + t3);
+        return (t + t1) + (t2 + t3);
+    };
+    return l == 0 ? sum(CV) : sum(AR + LV[l]);
 };
 // t less row i's off-diagonal products with Xv
 auto minus_offdiag = [&](int l, int i, double t, const double* Xv) -> double {
