@@ -58,13 +58,23 @@ def runs_of_this_code(name: str) -> Path:
     import shutil
 
     out = RUNS / name
-    code = out / "validation_code.json"
-    if out.exists() and (not code.is_file() or json.loads(code.read_text()) != START_STATE):
+    if out.exists() and not _made_by_this_code(out):
         log.info("%s: runs of other code, removed", out)
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    code.write_text(json.dumps(START_STATE, indent=1))
+    _stamp_code(out)
     return out
+
+
+def _made_by_this_code(folder: Path) -> bool:
+    """True when ``folder``'s validation_code.json is :data:`START_STATE` (the code of its runs)."""
+    code = folder / "validation_code.json"
+    return code.is_file() and json.loads(code.read_text()) == START_STATE
+
+
+def _stamp_code(folder: Path) -> None:
+    """Record :data:`START_STATE` as the code of ``folder``'s runs."""
+    (folder / "validation_code.json").write_text(json.dumps(START_STATE, indent=1))
 
 
 def quiet_warp():
@@ -109,17 +119,15 @@ def run(case_name: str, overrides: list[str], out_name: str, reuse: bool = False
     out = RUNS / out_name
     summ = out / "summary.json"
     stamp = out / "validation_case.json"
-    code = out / "validation_code.json"
-    if reuse and summ.is_file() and stamp.is_file() and code.is_file():
+    if reuse and summ.is_file() and stamp.is_file() and _made_by_this_code(out):
         s = json.loads(summ.read_text())
         same = json.loads(stamp.read_text()) == case.to_dict()
-        same_code = json.loads(code.read_text()) == START_STATE
-        if s.get("status") == "completed" and same and same_code:
+        if s.get("status") == "completed" and same:
             log.info("%s: reusing the completed run in %s", out_name, out)
             return out, s, float(s["wall_time_s"])
     out.mkdir(parents=True, exist_ok=True)
     stamp.write_text(json.dumps(case.to_dict(), indent=1))
-    code.write_text(json.dumps(START_STATE, indent=1))
+    _stamp_code(out)
     log.info("%s: running %s (%s) into %s", out_name, case_name, " ".join(overrides) or "as built in", out)
     t0 = time.perf_counter()
     s = run_case(case, out, progress=False)
